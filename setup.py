@@ -1,0 +1,48 @@
+"""Build script for flexgust_ros (ament_python; also a plain pip package)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'flexgust_ros'
+
+data_files = [
+    # Marker that makes the package visible in the ament index (ros2 run / ros2 pkg).
+    ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+    ('share/' + PACKAGE, ['package.xml']),
+]
+config_files = sorted(glob('config/*.yaml'))
+if config_files:
+    data_files.append(('share/' + PACKAGE + '/config', config_files))
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    description='Gust response of a very flexible flying wing (Patil & Taylor, AIAA 2006-1638) with ROS 2 nodes',
+    license='Apache-2.0',
+    python_requires='>=3.12',
+    packages=find_packages(exclude=['tests', 'tests.*']),
+    # YAML shipped inside the Python package itself (e.g. flexgust_ros/config/*.yaml), so an
+    # installed wheel can find its defaults without AMENT_PREFIX_PATH.
+    package_data={PACKAGE: ['*.yaml', 'config/*.yaml', '*/config/*.yaml']},
+    include_package_data=True,
+    data_files=data_files,
+    zip_safe=True,
+    install_requires=[
+        'numpy',
+        'scipy',
+        'pyyaml',
+        'rerun-sdk==0.41.0',
+    ],
+    # Not tests_require: current setuptools ignores it, and `colcon test` then runs 0 tests.
+    extras_require={
+        'test': ['pytest', 'matplotlib'],
+        'figures': ['matplotlib'],
+    },
+    entry_points={
+        'console_scripts': [
+            'flexgust = flexgust_ros.cli:main',
+            'flexgust_node = flexgust_ros.ros.node:main',
+            'flexgust_gla_controller = flexgust_ros.ros.gla_controller:main',
+        ],
+    },
+)
