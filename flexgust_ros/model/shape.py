@@ -1,0 +1,92 @@
+"""Deformed shape of the wing from the intrinsic state, by integrating the curvatures.
+
+The intrinsic formulation carries no displacements; the shape follows from the kinematics of the
+deformed frames along the beam, C' = C (k~ + kappa~) and r' = C (e1 + gamma).  Over an element of
+constant kappa_bar and gamma_bar both are integrated exactly with one 4x4 matrix exponential,
+
+    expm([[kappa~, e1 + gamma], [0, 0]] dl) = [[R, p], [0, 1]],   C_end = C_start R,  r_end = r_start + C_start p.
+
+The *flight frame* in which positions are returned is built at the reference node from the
+velocity and gravity there: x along the flight velocity, z up (against gravity), y to the left, so
+at level trim it is the FLU frame of REP 103 aligned with the horizon.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from .system import E1, AeroelasticModel
+
+
+def _skew(v):
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+@dataclass(frozen=True)
+class DeformedShape:
+    """Node positions and frames of the deformed wing in the flight frame.
+
+    Attributes
+    ----------
+    node_position_m : ndarray, shape (n_nodes, 3)
+        [m] nodes, origin at the reference node, flight frame (x along V, z up).
+    node_frame : ndarray, shape (n_nodes, 3, 3)
+        Columns b1, b2, b3 of each node frame in the flight frame.
+    reference_frame : ndarray, shape (3, 3)
+        Columns of the reference node frame in the flight frame (its attitude).
+    """
+
+    node_position_m: np.ndarray
+    node_frame: np.ndarray
+    reference_frame: np.ndarray
+
+    def point_below(self, node, offset_node_frame_m):
+        """[m] position of a point attached at ``node`` with an offset given in its node frame."""
+        return self.node_position_m[node] + self.node_frame[node] @ offset_node_frame_m
+
+
+def reference_attitude(V_ref, g_ref):
+    """Columns of the reference node frame in the flight frame (x along V, z against g)."""
+    x = V_ref / np.linalg.norm(V_ref)
+    z = -g_ref / np.linalg.norm(g_ref)
+    z = z - (z @ x) * x  # exact for level flight; projects out any climb or descent
+    z /= np.linalg.norm(z)
+    y = np.cross(z, x)
+    return np.vstack([x, y, z])  # rows: flight axes in node components -> maps node comps to flight comps
+
+
+def deformed_shape(model: AeroelasticModel, x) -> DeformedShape:
+    """Integrate the element curvatures of state ``x`` outwards from the reference node."""
+    st, geo, sec = model.states, model.geometry, model.section
+    F_l, F_r = st.view(x, "F_l"), st.view(x, "F_r")
+    M_l, M_r = st.view(x, "M_l"), st.view(x, "M_r")
+    Fbar = 0.5 * (F_r[:-1] + F_l[1:])
+    Mbar = 0.5 * (M_r[:-1] + M_l[1:])
+    gam = Fbar @ sec.R.T + Mbar @ sec.S.T
+    kap = Fbar @ sec.S + Mbar @ sec.T.T
+    dl = geo.element_length_m
+    Cl = geo.left_to_node
+    steps = []
+    for e in range(geo.n_elements):
+        M = np.zeros((4, 4))
+        M[:3, :3] = _skew(kap[e])
+        M[:3, 3] = E1 + gam[e]
+        steps.append(expm(M * dl))
+    ref = geo.reference_node
+    C_node = np.empty((geo.n_nodes, 3, 3))
+    r = np.zeros((geo.n_nodes, 3))
+    C_node[ref] = reference_attitude(st.view(x, "V")[ref], st.view(x, "g")[ref])
+    for e in range(ref, geo.n_elements):  # outwards to the right: element e starts at node e
+        Ce = C_node[e]
+        C_end = Ce @ steps[e][:3, :3]
+        r[e + 1] = r[e] + Ce @ steps[e][:3, 3]
+        C_node[e + 1] = C_end @ Cl[e + 1].T
+    for e in range(ref - 1, -1, -1):  # outwards to the left: element e ends at node e + 1
+        C_end = C_node[e + 1] @ Cl[e + 1]
+        Ce = C_end @ np.linalg.inv(steps[e][:3, :3])
+        C_node[e] = Ce
+        r[e] = r[e + 1] - Ce @ steps[e][:3, 3]
+    return DeformedShape(node_position_m=r, node_frame=C_node, reference_frame=C_node[ref])
