@@ -58,8 +58,12 @@ def reference_attitude(V_ref, g_ref):
     return np.vstack([x, y, z])  # rows: flight axes in node components -> maps node comps to flight comps
 
 
-def deformed_shape(model: AeroelasticModel, x) -> DeformedShape:
-    """Integrate the element curvatures of state ``x`` outwards from the reference node."""
+def deformed_shape(model: AeroelasticModel, x, *, start_node=None, start_frame=None) -> DeformedShape:
+    """Integrate the element curvatures of state ``x`` outwards from a node of known attitude.
+
+    By default from the reference (midspan) node, whose attitude follows from its velocity and
+    gravity (:func:`reference_attitude`); a clamped beam passes its root node and frame instead.
+    """
     st, geo, sec = model.states, model.geometry, model.section
     F_l, F_r = st.view(x, "F_l"), st.view(x, "F_r")
     M_l, M_r = st.view(x, "M_l"), st.view(x, "M_r")
@@ -75,10 +79,11 @@ def deformed_shape(model: AeroelasticModel, x) -> DeformedShape:
         M[:3, :3] = _skew(kap[e])
         M[:3, 3] = E1 + gam[e]
         steps.append(expm(M * dl))
-    ref = geo.reference_node
+    ref = geo.reference_node if start_node is None else start_node
     C_node = np.empty((geo.n_nodes, 3, 3))
     r = np.zeros((geo.n_nodes, 3))
-    C_node[ref] = reference_attitude(st.view(x, "V")[ref], st.view(x, "g")[ref])
+    C_node[ref] = (reference_attitude(st.view(x, "V")[ref], st.view(x, "g")[ref])
+                   if start_frame is None else start_frame)
     for e in range(ref, geo.n_elements):  # outwards to the right: element e starts at node e
         Ce = C_node[e]
         C_end = Ce @ steps[e][:3, :3]
@@ -89,4 +94,4 @@ def deformed_shape(model: AeroelasticModel, x) -> DeformedShape:
         Ce = C_end @ np.linalg.inv(steps[e][:3, :3])
         C_node[e] = Ce
         r[e] = r[e + 1] - Ce @ steps[e][:3, 3]
-    return DeformedShape(node_position_m=r, node_frame=C_node, reference_frame=C_node[ref])
+    return DeformedShape(node_position_m=r, node_frame=C_node, reference_frame=C_node[geo.reference_node])

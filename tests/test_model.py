@@ -1,0 +1,98 @@
+"""The aeroelastic model: Peters inflow, exact Jacobian, sparsity, layout (issue 2)."""
+
+import numpy as np
+import pytest
+
+from flexgust_ros.analysis.modes import state_scale
+from flexgust_ros.analysis.sears import theodorsen
+from flexgust_ros.analysis.trim import residual_scale, solve_trim
+from flexgust_ros.config import load_aircraft
+from flexgust_ros.model.inflow import peters_inflow
+
+# Peters' finite-state C(k) approximates Theodorsen's: the physics note tabulates the error of
+# N = 6 at <= 0.016 for k <= 3 (and N = 8 at <= 0.0097); allow the printed value plus 10 %.
+INFLOW_C_ATOL = {4: 0.038, 6: 0.018, 8: 0.011}
+# Central differences with steps of 1e-6 of each state's scale: truncation ~1e-12, round-off ~1e-10
+# of the row scale; the comparison is on the equilibrated Jacobian.
+JACOBIAN_RTOL = 1e-6
+
+
+@pytest.fixture(scope="module")
+def trim250():
+    return solve_trim(load_aircraft())
+
+
+@pytest.mark.parametrize("n", [4, 6, 8])
+def test_peters_lift_deficiency_matches_theodorsen(n):
+    """Given N inflow states, the implied C_P(k) lies within the known error band of C(k), k <= 3."""
+    k = np.concatenate([np.logspace(-3, np.log10(3.0), 200)])
+    err = np.abs(peters_inflow(n).lift_deficiency(k) - theodorsen(k))
+    assert err.max() < INFLOW_C_ATOL[n]
+    # and the error shrinks with more states
+    if n > 4:
+        worse = np.abs(peters_inflow(n - 2).lift_deficiency(k) - theodorsen(k)).max()
+        assert err.max() < worse
+
+
+def test_peters_inflow_is_stable():
+    """The D matrix orientation matters: its transpose gives eigenvalues of A^-1 in the right half-plane."""
+    for n in (2, 4, 6, 8, 10):
+        assert np.all(np.linalg.eigvals(np.linalg.inv(peters_inflow(n).A)).real > 0)
+
+
+def test_jacobian_equals_central_differences_on_the_trimmed_aircraft(trim250):
+    """Given the trimmed aircraft, the coloured complex-step dR/dx equals central differences to 1e-6."""
+    m = trim250.model
+    x, u = trim250.x, trim250.u
+    J = m.jacobian_x(x, u)
+    xs, rs = state_scale(m), residual_scale(m)
+    h = 1e-6 * xs
+    xd = m.states.zeros()
+    E = np.eye(x.size) * h[None, :]
+    rp = m.residual(xd, (x[None, :] + E), u)
+    rm = m.residual(xd, (x[None, :] - E), u)
+    J_fd = ((rp - rm) / (2 * h[:, None])).T
+    Js = J * xs[None, :] / rs[:, None]
+    Jfs = J_fd * xs[None, :] / rs[:, None]
+    err = np.abs(Js - Jfs).max() / np.abs(Js).max()
+    assert err < JACOBIAN_RTOL
+    # input Jacobian too
+    Ju = m.jacobian_u(x, u)
+    hu = 1e-6 * np.maximum(np.abs(u), 1.0)
+    Eu = np.eye(u.size) * hu[None, :]
+    Ju_fd = ((m.residual(xd, x, u[None, :] + Eu) - m.residual(xd, x, u[None, :] - Eu)) / (2 * hu[:, None])).T
+    assert np.abs(Ju - Ju_fd).max() <= JACOBIAN_RTOL * np.abs(Ju).max()
+
+
+def test_sparsity_pattern_covers_every_derivative(trim250):
+    """The declared pattern is a superset: a dense complex-step column-by-column Jacobian has no entry outside."""
+    m = trim250.model
+    x, u = trim250.x, trim250.u
+    xd = m.states.zeros()
+    n = x.size
+    h = 1e-30
+    Jd = np.imag(m.residual(xd, x[None, :] + 1j * h * np.eye(n), u)).T / h
+    pat = m.sparsity()
+    assert not np.any((Jd != 0) & ~pat)
+    # and the colouring is cheap: colours close to the widest row (a lower bound)
+    jac = m._jac_x
+    assert jac.n_colors <= jac.row_width + 4
+
+
+def test_mass_matrix_is_constant(trim250):
+    """[A] of eq. (39) does not depend on the state: the same at trim and at a rest state."""
+    m = trim250.model
+    u = trim250.u
+    A = m.mass_matrix()
+    xd = np.random.default_rng(0).normal(size=m.states.size)
+    r1 = m.residual(xd, trim250.x, u) - m.residual(m.states.zeros(), trim250.x, u)
+    np.testing.assert_allclose(r1, A @ xd, rtol=1e-10, atol=1e-10 * np.abs(A @ xd).max())
+
+
+def test_layout_names_every_state(trim250):
+    m = trim250.model
+    labels = m.states.labels
+    assert len(labels) == len(set(labels)) == m.states.size
+    i = m.states.index("M_r", 15, 1)
+    assert labels[i] == "M_r[16].2"
+    assert m.inputs.labels[: len(m.surface_names)] == m.surface_names
