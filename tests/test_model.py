@@ -76,7 +76,7 @@ def test_sparsity_pattern_covers_every_derivative(trim250):
     assert not np.any((Jd != 0) & ~pat)
     # and the colouring is cheap: colours close to the widest row (a lower bound)
     jac = m._jac_x
-    assert jac.n_colors <= jac.row_width + 4
+    assert jac.n_colors <= jac.row_width
 
 
 def test_mass_matrix_is_constant(trim250):

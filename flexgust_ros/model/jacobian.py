@@ -20,7 +20,9 @@ COMPLEX_STEP = 1e-30
 def greedy_coloring(pattern):
     """Colour the columns of a boolean sparsity pattern so that no two columns of one colour share a row.
 
-    Largest-first ordering, then the smallest colour not used by any column sharing a row.
+    Each column takes the smallest colour not used by a column sharing a row.  Two orders are tried,
+    natural (which follows the banded element-by-element structure and reaches the lower bound, the
+    widest row, for this model) and largest-first; the one with fewer colours wins.
 
     Returns
     -------
@@ -30,7 +32,11 @@ def greedy_coloring(pattern):
     n_rows, n_cols = pattern.shape
     col_rows = [np.flatnonzero(pattern[:, j]) for j in range(n_cols)]
     row_cols = [np.flatnonzero(pattern[i]) for i in range(n_rows)]
-    order = np.argsort([-len(r) for r in col_rows], kind="stable")
+    orders = (np.arange(n_cols), np.argsort([-len(r) for r in col_rows], kind="stable"))
+    return min((_greedy(order, col_rows, row_cols, n_cols) for order in orders), key=lambda c: c.max(initial=-1))
+
+
+def _greedy(order, col_rows, row_cols, n_cols):
     colors = np.full(n_cols, -1)
     for j in order:
         used = set()
