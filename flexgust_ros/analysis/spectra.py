@@ -473,9 +473,11 @@ def cross_spectral_matrix(
     phi = von_karman_psd(omega, sigma_mps, length_scale_m, airspeed_mps).reshape(-1, 1, 1)
     if spec.model is GustModel.NON_UNIFORM:
         separation = np.abs(y[:, None] - y[None, :])
-        shape = houbolt_sen_coherence(
-            omega[:, None, None], separation[None], length_scale_m, airspeed_mps
-        )
+        # the Bessel functions dominate the cost: evaluate each distinct separation once (a
+        # symmetric wing repeats most of them), to 1e-9 m
+        unique, inverse = np.unique(np.round(separation, 9), return_inverse=True)
+        gamma = houbolt_sen_coherence(omega[:, None], unique[None, :], length_scale_m, airspeed_mps)
+        shape = gamma[:, inverse.reshape(n_s, n_s)]
     elif spec.model is GustModel.UNIFORM:
         shape = np.ones((1, n_s, n_s))
     elif spec.model is GustModel.DISCRETE:
