@@ -328,7 +328,8 @@ def test_csd_non_uniform_is_positive_semidefinite_and_uses_projected_separation(
         assert eig.min() >= -PSD_EIG_RTOL * eig.max(), omega
     y = _strip_y_m()
     expected = houbolt_sen_cross_psd(0.1, y[0] - y[-1], SIGMA_MPS, L2500_M, AIRSPEED_MPS)
-    assert csd[2, 0, -1] == expected
+    # separations are evaluated once per distinct value, rounded to 1e-9 m (a 1e-11 relative effect)
+    assert csd[2, 0, -1] == pytest.approx(expected, rel=1e-10)
 
 
 def test_csd_uniform_is_rank_one_all_phi():
