@@ -2,7 +2,8 @@
 
 The intrinsic formulation carries no displacements; the shape follows from the kinematics of the
 deformed frames along the beam, C' = C (k~ + kappa~) and r' = C (e1 + gamma).  Over an element of
-constant kappa_bar and gamma_bar both are integrated exactly with one 4x4 matrix exponential,
+constant kappa_bar and gamma_bar both are integrated exactly by one 4x4 matrix exponential (in
+closed form, :func:`element_steps`),
 
     expm([[kappa~, e1 + gamma], [0, 0]] dl) = [[R, p], [0, 1]],   C_end = C_start R,  r_end = r_start + C_start p.
 
@@ -16,13 +17,39 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
 from .system import E1, AeroelasticModel
 
 
 def _skew(v):
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    """Skew matrices of vectors v (..., 3) -> (..., 3, 3)."""
+    z = np.zeros(v.shape[:-1])
+    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1), np.stack([v[..., 2], z, -v[..., 0]], -1),
+                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
+
+
+def element_steps(kappa, gamma, dl):
+    """Rotation R and offset p over elements of constant curvature ``kappa`` and strain ``gamma``.
+
+    Closed form of expm([[k~, e1 + gamma], [0, 0]] dl) (Rodrigues), vectorised over elements:
+    R = I + s K + c K^2 and p = (dl I + c K + d K^2)(e1 + gamma) with K = k~, theta = |k| dl,
+    s = sin(theta)/|k|, c = (1 - cos theta)/|k|^2, d = (theta - sin theta)/|k|^3 (series for small theta).
+    """
+    K = _skew(kappa)
+    K2 = K @ K
+    k = np.linalg.norm(kappa, axis=-1)
+    th = k * dl
+    small = th < 1e-4
+    ks = np.where(small, 1.0, k)
+    ths = np.where(small, 1.0, th)
+    s = np.where(small, dl * (1 - th ** 2 / 6), np.sin(ths) / ks)
+    c = np.where(small, dl ** 2 * (0.5 - th ** 2 / 24), (1 - np.cos(ths)) / ks ** 2)
+    d = np.where(small, dl ** 3 * (1 / 6 - th ** 2 / 120), (ths - np.sin(ths)) / ks ** 3)
+    eye = np.eye(3)
+    R = eye + s[..., None, None] * K + c[..., None, None] * K2
+    v = E1 + gamma
+    p = dl * v + c[..., None] * (K @ v[..., None])[..., 0] + d[..., None] * (K2 @ v[..., None])[..., 0]
+    return R, p
 
 
 @dataclass(frozen=True)
@@ -73,12 +100,7 @@ def deformed_shape(model: AeroelasticModel, x, *, start_node=None, start_frame=N
     kap = Fbar @ sec.S + Mbar @ sec.T.T
     dl = geo.element_length_m
     Cl = geo.left_to_node
-    steps = []
-    for e in range(geo.n_elements):
-        M = np.zeros((4, 4))
-        M[:3, :3] = _skew(kap[e])
-        M[:3, 3] = E1 + gam[e]
-        steps.append(expm(M * dl))
+    R, p = element_steps(kap, gam, dl)
     ref = geo.reference_node if start_node is None else start_node
     C_node = np.empty((geo.n_nodes, 3, 3))
     r = np.zeros((geo.n_nodes, 3))
@@ -86,12 +108,10 @@ def deformed_shape(model: AeroelasticModel, x, *, start_node=None, start_frame=N
                    if start_frame is None else start_frame)
     for e in range(ref, geo.n_elements):  # outwards to the right: element e starts at node e
         Ce = C_node[e]
-        C_end = Ce @ steps[e][:3, :3]
-        r[e + 1] = r[e] + Ce @ steps[e][:3, 3]
-        C_node[e + 1] = C_end @ Cl[e + 1].T
+        r[e + 1] = r[e] + Ce @ p[e]
+        C_node[e + 1] = Ce @ R[e] @ Cl[e + 1].T
     for e in range(ref - 1, -1, -1):  # outwards to the left: element e ends at node e + 1
-        C_end = C_node[e + 1] @ Cl[e + 1]
-        Ce = C_end @ np.linalg.inv(steps[e][:3, :3])
+        Ce = C_node[e + 1] @ Cl[e + 1] @ R[e].T  # R is a rotation: its inverse is its transpose
         C_node[e] = Ce
-        r[e] = r[e + 1] - Ce @ steps[e][:3, 3]
+        r[e] = r[e + 1] - Ce @ p[e]
     return DeformedShape(node_position_m=r, node_frame=C_node, reference_frame=C_node[geo.reference_node])
