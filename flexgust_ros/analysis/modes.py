@@ -2,8 +2,9 @@
 
 The eigenvalues of (lambda [A] + [B]) v = 0 (paper eq. 40) come from the generalised Schur (QZ)
 decomposition of the pencil after equilibration (rows by the residual scales, columns by the state
-scales).  QZ is backward stable and handles the singular [A] directly: its algebraic directions
-give infinite eigenvalues (beta = 0), which are dropped.  (Inverting [B] and taking the eigenvalues
+scales) and after deflating the purely algebraic rows (:func:`_algebraic_deflation`).  QZ is
+backward stable and handles the remaining singular [A] directly: its algebraic directions give
+infinite eigenvalues (beta = 0), which are dropped.  (Inverting [B] and taking the eigenvalues
 of -[B]^-1 [A] instead is faster but turns the few index-2 chains of the inextensible beam into
 spurious eigenvalues of order 1e8 1/s with positive real parts.)
 
@@ -162,12 +163,23 @@ def modal_analysis(lin: LinearModel) -> ModalAnalysis:
     rs = residual_scale(m)
     A = lin.A * xs[None, :] / rs[:, None]
     B = lin.B * xs[None, :] / rs[:, None]
-    (alpha, beta), vl, vr = scipy.linalg.eig(-B, A, left=True, right=True, homogeneous_eigvals=True)
+    alg, N, Qr, Rr = _algebraic_deflation(A, B)
+    Ad, Bd = A[~alg], B[~alg]
+    (alpha, beta), vl, vr = scipy.linalg.eig(-(Bd @ N), Ad @ N, left=True, right=True, homogeneous_eigvals=True)
     t1 = time.perf_counter()
     finite = np.abs(beta) > INFINITE_RATIO * np.abs(alpha)
     lam = alpha[finite] / beta[finite]
-    right = vr[:, finite] * xs[:, None]
-    left = vl[:, finite] / rs[:, None]
+    right_s = N @ vr[:, finite]
+    wd = vl[:, finite]
+    # left eigenvectors of the full pencil: w^H (lam A + B) = 0 with the algebraic rows' share w_a
+    # from  w_a^H B_a = -w_d^H (lam A_d + B_d)  (B_a = R^T Q^T, A_a = 0)
+    h = lam[None, :] * (Ad.T @ wd.conj()) + Bd.T @ wd.conj()  # columns: h_j^T, shape (n, n_modes)
+    wa = -scipy.linalg.solve_triangular(Rr, Qr.T @ h, trans="T")  # conj(w_a), shape (n_alg, n_modes)
+    left_s = np.empty((A.shape[0], lam.size), dtype=complex)
+    left_s[~alg] = wd
+    left_s[alg] = wa.conj()
+    right = right_s * xs[:, None]
+    left = left_s / rs[:, None]
     # normalise so that w^H A v = 1 (physical A)
     norms = np.einsum("ij,ij->j", left.conj(), lin.A @ right)
     left = left / norms.conj()[None, :]
@@ -177,6 +189,24 @@ def modal_analysis(lin: LinearModel) -> ModalAnalysis:
     t2 = time.perf_counter()
     return ModalAnalysis(modes=tuple(modes), right=right, left=left, states=m.states,
                          timings_s={"eigen": t1 - t0, "labels": t2 - t1})
+
+
+def _algebraic_deflation(A, B):
+    """Restrict the pencil to the algebraic constraints' null space before QZ.
+
+    Rows of [A] that are exactly zero (gravity along the span, jump conditions at massless nodes,
+    free ends, |g| = 1) are constraints B_a x = 0 on every eigenvector.  With B_a^T = Q R (full
+    QR), the columns N of Q beyond rank(B_a) span their null space; the pencil
+    (lambda A_d + B_d) N is smaller by the number of constraints (about a third here) and has the
+    same finite eigenvalues, so QZ runs several times faster.
+    """
+    alg = ~np.any(A != 0, axis=1)
+    Q, R = scipy.linalg.qr(B[alg].T, mode="full")
+    r = int(alg.sum())
+    d = np.abs(np.diag(R[:r, :r]))
+    if d.size and d.min() < 1e-12 * d.max():
+        raise np.linalg.LinAlgError(f"the {r} algebraic constraint rows are dependent (min |R_ii| = {d.min():.3g})")
+    return alg, Q[:, r:], Q[:, :r], R[:r, :r]
 
 
 def _node_weights(model):
