@@ -376,9 +376,10 @@ class AeroelasticModel:
         if self._mass_matrix is None:
             x = self._probe_state()
             u = self.inputs.zeros()
-            jac = ColoredJacobian(self.sparsity())
-            # R is linear in x_dot, so a real unit step gives the exact column sums
-            self._mass_matrix = jac.evaluate_linear(lambda xd: self.residual(xd, x, u), self.states.zeros())
+            # dR/dx_dot has the pattern of dR/dx (a superset): reuse its colouring; R is linear in
+            # x_dot, so real unit steps give the exact column sums
+            self._mass_matrix = self._state_jacobian().evaluate_linear(
+                lambda xd: self.residual(xd, x, u), self.states.zeros())
         return self._mass_matrix
 
     def _probe_state(self):
@@ -389,12 +390,15 @@ class AeroelasticModel:
         x[self.states.slices["g"]] = np.tile([0.0, 0.0, -1.0], self.geometry.n_nodes)
         return x
 
-    def jacobian_x(self, x, u, xdot=None):
-        """dR/dx at (x, u) by coloured complex-step differentiation (exact to round-off), dense."""
+    def _state_jacobian(self):
         if self._jac_x is None:
             self._jac_x = ColoredJacobian(self.sparsity())
+        return self._jac_x
+
+    def jacobian_x(self, x, u, xdot=None):
+        """dR/dx at (x, u) by coloured complex-step differentiation (exact to round-off), dense."""
         xdot = self.states.zeros() if xdot is None else xdot
-        return self._jac_x.evaluate(lambda xc: self.residual(xdot, xc, u), x)
+        return self._state_jacobian().evaluate(lambda xc: self.residual(xdot, xc, u), x)
 
     def jacobian_u(self, x, u, xdot=None):
         """dR/du at (x, u), dense (n_equations, n_inputs)."""
