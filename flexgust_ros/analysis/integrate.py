@@ -1,0 +1,1179 @@
+"""Exact modal propagation of the linearised descriptor model (paper eq. 40).
+
+The linearised aircraft is the descriptor system
+
+.. math::  A \\dot x + B x = G u, \\qquad y = C x + D u,
+
+with a constant, *singular* ``A`` (many algebraic rows, physics note §9) and a nonsingular ``B``.
+This module turns it into a small real modal state-space, discretises that exactly for
+piecewise-constant inputs (zero-order hold), and propagates it fast, either in batch
+(:func:`simulate`) or one step at a time for closed loops (:class:`Stepper`).
+
+Pipeline::
+
+    modal_decomposition(A, B, G, C, D) -> ModalSystem          continuous, real block-diagonal
+    discretize(modal_system, dt_s)     -> DiscreteModalSystem  exact ZOH, closed form per block
+    simulate(discrete_system, u)       -> SimulationResult     batch, chunked, BLAS-bound
+    Stepper(discrete_system).step(u_k) -> y_k                  per step, allocation-free
+
+Symbols
+-------
+============  =================  ==============================================================
+symbol        shape              meaning
+============  =================  ==============================================================
+``A, B``      (n_x, n_x)         descriptor matrices of eq. 40; ``A`` singular, ``B`` invertible
+``G``         (n_x, n_u)         input matrix (controls, thrust, strip gust loads)
+``C, D``      (n_y, n_x/n_u)     output matrices
+``T``         (n_x, n_x)         ``-B⁻¹A = V diag(mu) V⁻¹``
+``mu``        (n_x,)             [s] eigenvalues of ``T``; ``mu ≈ 0`` are algebraic directions
+``lambda``    (n_z,)             [rad/s] dynamic eigenvalues, ``lambda = 1/mu``
+``zeta``      (n_modes,)         complex modal coordinates, ``x = V zeta``
+``z``         (n_z,)             real modal state (see *State layout*)
+``Am..Dm``    —                  real modal state-space ``z' = Am z + Bm u, y = Cm z + Dm u``
+``Vx, Dx``    (n_x, n_z/n_u)     map back to the physical state, ``x = Vx z + Dx u``
+``Phi``       (n_z, n_z)         ``expm(Am dt)``, block diagonal
+``Gamma``     (n_z, n_u)         ``∫_0^dt expm(Am s) ds Bm`` (ZOH input matrix)
+============  =================  ==============================================================
+
+State layout
+------------
+The real modal state ``z`` is ordered ``[Re zeta_1, Im zeta_1, ..., Re zeta_P, Im zeta_P,
+r_1, ..., r_R]``: first the ``P = n_pairs`` complex-conjugate pairs, each represented by the
+coordinate ``zeta_j`` of its eigenvalue ``lambda_j = sigma_j + i omega_j`` with
+``omega_j > 0``, then the ``R = n_real`` real modes. Pairs are sorted by ``|lambda|``, then
+real modes by ``|lambda|``. Because a pair occupies two adjacent float64 slots holding
+``(Re zeta, Im zeta)``, the pair part of ``z`` *is* the complex vector ``zeta`` viewed as
+``complex128``: the recursion multiplies it by the complex diagonal ``e^{lambda dt}`` in one
+vectorised operation, while every matrix product (inputs, outputs) stays a real BLAS call on
+the real view. This is why the real 2x2-block form and the "complex half-set, take 2 Re"
+form are the same thing here, at the cost of neither: no complex GEMM (4x the flops) and no
+packing copies. The 2x2 block of a pair is ``[[sigma, -omega], [omega, sigma]]`` (the
+transpose of the ``[[sigma, omega], [-omega, sigma]]`` convention, which would describe
+``conj(zeta)``).
+
+Accuracy
+--------
+The eigenvalues come from ``T = -B⁻¹A`` (physics note §9, as GXBeam and AeroBeams do), whose
+absolute eigenvalue error is about ``eps ||T|| kappa_j ≈ eps kappa_j / |lambda_min|``. A fast
+mode therefore has a relative error of about ``eps kappa_j |lambda_j| / |lambda_min|``: keep
+the spread of kept ``|lambda|`` moderate with ``cutoff_radps`` (residualised modes are exact at
+``omega = 0`` whatever their accuracy), or rescale the model.
+
+References
+----------
+.. [1] Patil, M. J. and Taylor, D. J., "Gust Response of Highly Flexible Aircraft",
+   AIAA 2006-1638, eq. 40 (the linearised descriptor system).
+.. [2] flexgust_ros physics note, §9 "Handling the singular [A]".
+.. [3] scipy.signal.lsim: the ZOH algorithm (augmented-matrix exponential) reduced here to
+   closed form per 1x1 / 2x2 block.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+import scipy.linalg as sla
+
+from flexgust_ros.errors import FlexgustError, InputError
+
+__all__ = [
+    "ALGEBRAIC_RTOL",
+    "DEFAULT_CHUNK_STEPS",
+    "MAX_EIGENVECTOR_CONDITION",
+    "PHI1_SERIES_THRESHOLD",
+    "DiscreteModalSystem",
+    "ModalDecompositionError",
+    "ModalSystem",
+    "SimulationResult",
+    "Stepper",
+    "direct_frequency_response",
+    "discretize",
+    "modal_decomposition",
+    "simulate",
+    "state_from_modal",
+]
+
+ALGEBRAIC_RTOL = 1e-10
+"""[-] ``|mu| <= ALGEBRAIC_RTOL * max|mu|`` marks an algebraic (infinite-eigenvalue) direction.
+
+Semisimple zero eigenvalues of ``T`` come out of LAPACK at ``~1e-13 max|mu|`` for well-scaled
+models; 1e-10 leaves three decades of margin and still treats as dynamic any mode up to
+``1e10 |lambda_min|``. The count is cross-checked against ``n - rank(T)``.
+"""
+
+MAX_EIGENVECTOR_CONDITION = 1e10
+"""[-] Largest accepted 1-norm condition estimate of the eigenvector matrix ``V``.
+
+Modal matrices carry relative errors of about ``eps cond(V)``; at 1e10 that is ~2e-6, the
+least an engineering model can live with. Beyond it ``T`` is numerically defective (Jordan
+block, index-2 DAE, or repeated eigenvalues with nearly parallel eigenvectors).
+"""
+
+PHI1_SERIES_THRESHOLD = 1e-5
+"""[-] Below this ``|lambda dt|``, ``phi1(x) = (e^x - 1)/x`` uses its Taylor series.
+
+Four terms leave a truncation error ``|x|^4/120 < 1e-22``; above it the ``expm1``-based formula
+is accurate to a few ulp, so there is no cancellation anywhere and ``lambda = 0`` is exact.
+"""
+
+DEFAULT_CHUNK_STEPS = 8192
+"""[-] Time steps per batch chunk: ~25 MB of work arrays for 300 states, BLAS-efficient."""
+
+_SCAN_BLOCK_STEPS = 64
+"""[-] Steps per scan block (about sqrt of a chunk): bounds the Python loop to ~2*64 passes."""
+
+_SCAN_WORKERS = min(2, os.cpu_count() or 1)
+"""[-] Threads running the modal scan of :func:`simulate` (the target machine has 2 cores)."""
+
+_THREADED_SCAN_MIN_WORK = 1_000_000
+"""[-] ``n_z n_steps`` below which the scan runs in the calling thread (thread start-up wins)."""
+
+_FREQUENCY_CHUNK = 16
+"""[-] Frequencies evaluated per batched product in :meth:`ModalSystem.frequency_response`."""
+
+_BUFFER_ALIGNMENT_BYTES = 64
+"""[B] Stepper buffers are cache-line aligned so that every Stepper runs the same kernels."""
+
+
+class ModalDecompositionError(FlexgustError, RuntimeError):
+    """The descriptor system has no well-conditioned modal form.
+
+    Raised when ``B`` is numerically singular, when the algebraic directions do not match
+    ``n - rank(T)`` (index > 1 or badly scaled model), or when the eigenvector matrix is
+    numerically singular (defective ``T``). The message carries the numbers.
+    """
+
+
+# ----------------------------------------------------------------------------------------------
+# Validation helpers
+# ----------------------------------------------------------------------------------------------
+
+def _real_matrix(name, value, shape=None):
+    """Return ``value`` as a finite float64 2-D array, checking ``shape`` (None = any)."""
+    arr = np.asarray(value)
+    if np.iscomplexobj(arr):
+        raise InputError(f"{name} must be real, got dtype {arr.dtype}")
+    try:
+        arr = np.asarray(arr, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a real numeric array: {exc}") from None
+    if arr.ndim != 2:
+        raise InputError(f"{name} must be 2-D, got shape {arr.shape}")
+    if shape is not None and arr.shape != shape:
+        raise InputError(f"{name} must have shape {shape}, got {arr.shape}")
+    if not np.isfinite(arr).all():
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise InputError(f"{name} has a non-finite entry {arr[tuple(bad)]} at index {tuple(bad)}")
+    return arr
+
+
+def _positive_finite(name, value):
+    """Return ``value`` as a float, requiring it to be finite and > 0."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a real number, got {value!r}") from None
+    if not (math.isfinite(number) and number > 0.0):
+        raise InputError(f"{name} must be finite and > 0, got {number!r}")
+    return number
+
+
+def _frequency_grid(omega_radps):
+    """Return the frequency grid as a finite 1-D float64 array."""
+    omega = np.asarray(omega_radps, dtype=np.float64)
+    if omega.ndim != 1:
+        raise InputError(f"omega_radps must be 1-D, shape (n_w,), got shape {omega.shape}")
+    if not np.isfinite(omega).all():
+        raise InputError(f"omega_radps must be finite, got {omega[~np.isfinite(omega)][:3]}")
+    return omega
+
+
+def _index_selection(name, selection, n_total):
+    """Return ``selection`` (None = all) as an int array of indices into ``range(n_total)``."""
+    if selection is None:
+        return np.arange(n_total)
+    index = np.asarray(selection)
+    if index.ndim != 1 or not (index.size == 0 or np.issubdtype(index.dtype, np.integer)):
+        raise InputError(f"{name} must be a 1-D sequence of integer indices, got {selection!r}")
+    index = index.astype(np.intp)
+    if index.size and (index.min() < -n_total or index.max() >= n_total):
+        raise InputError(f"{name} indices must lie in [0, {n_total}), "
+                         f"got {index.min()}..{index.max()}")
+    return index % n_total if n_total else index
+
+
+def _frozen(arr):
+    """Return a read-only, C-contiguous copy of ``arr``."""
+    out = np.array(arr, copy=True, order="C")
+    out.flags.writeable = False
+    return out
+
+
+def _rcond(lu_piv, matrix):
+    """1-norm reciprocal condition estimate of ``matrix`` from its LU factors (LAPACK xGECON)."""
+    lu, _ = lu_piv
+    gecon, = sla.get_lapack_funcs(("gecon",), (lu,))
+    anorm = np.abs(matrix).sum(axis=0).max() if matrix.size else 0.0
+    rcond, info = gecon(lu, anorm, norm="1")
+    return float(rcond) if info == 0 else 0.0
+
+
+def _aligned_zeros(shape, dtype=np.float64):
+    """Zero array whose data start on a ``_BUFFER_ALIGNMENT_BYTES`` boundary."""
+    dtype = np.dtype(dtype)
+    n_bytes = int(np.prod(shape)) * dtype.itemsize
+    raw = np.zeros(n_bytes + _BUFFER_ALIGNMENT_BYTES, dtype=np.uint8)
+    offset = (-raw.ctypes.data) % _BUFFER_ALIGNMENT_BYTES
+    return raw[offset:offset + n_bytes].view(dtype).reshape(shape)
+
+
+# ----------------------------------------------------------------------------------------------
+# Continuous modal system
+# ----------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class ModalSystem:
+    """Real block-diagonal modal state-space of a descriptor system.
+
+    ``z' = Am z + Bm u``, ``y = Cm z + Dm u``, with ``Am`` block diagonal: 2x2 blocks
+    ``[[sigma, -omega], [omega, sigma]]`` for the complex pairs, then 1x1 blocks (see the module
+    docstring, *State layout*). Built by :func:`modal_decomposition`; may also be constructed
+    directly from modal data (e.g. a rigid-body integrator, ``lambda = 0``).
+
+    Parameters
+    ----------
+    eigenvalues_radps : ndarray, shape (n_z,), complex
+        [rad/s] eigenvalues of ``Am`` in state order: ``lambda_1, conj(lambda_1), ...,
+        lambda_P, conj(lambda_P)`` with ``Im lambda_j > 0``, then the real eigenvalues.
+    Bm : ndarray, shape (n_z, n_u)
+        [state/input] modal input matrix.
+    Cm : ndarray, shape (n_y, n_z)
+        [output/state] modal output matrix.
+    Dm : ndarray, shape (n_y, n_u)
+        [output/input] feedthrough, including the static contribution of the algebraic and
+        residualised directions (so the ``omega = 0`` gain is exact).
+    Vx : ndarray, shape (n_x, n_z), optional
+        [phys/state] physical state from modal state, ``x = Vx z + Dx u``.
+    Dx : ndarray, shape (n_x, n_u), optional
+        [phys/input] static (algebraic + residualised) part of the physical state.
+    n_algebraic : int
+        Number of algebraic directions (``mu ≈ 0``) of the descriptor system.
+    residualised_eigenvalues_radps : ndarray, shape (n_res,), complex
+        [rad/s] dynamic eigenvalues with ``|lambda| >= cutoff_radps``, folded into ``Dm``/``Dx``.
+    cutoff_radps : float or None
+        [rad/s] residualisation cutoff used (None: every dynamic mode kept).
+    eigenvector_condition : float
+        [-] 1-norm condition estimate of the full eigenvector matrix ``V`` (nan if unknown).
+    """
+
+    eigenvalues_radps: np.ndarray
+    Bm: np.ndarray
+    Cm: np.ndarray
+    Dm: np.ndarray
+    Vx: Optional[np.ndarray] = None
+    Dx: Optional[np.ndarray] = None
+    n_algebraic: int = 0
+    residualised_eigenvalues_radps: np.ndarray = field(
+        default_factory=lambda: np.zeros(0, dtype=np.complex128))
+    cutoff_radps: Optional[float] = None
+    eigenvector_condition: float = float("nan")
+
+    def __post_init__(self):
+        lam = np.asarray(self.eigenvalues_radps, dtype=np.complex128)
+        if lam.ndim != 1 or not np.isfinite(lam).all():
+            raise InputError("eigenvalues_radps must be a finite 1-D array, "
+                             f"got shape {lam.shape}")
+        n_z = lam.size
+        is_complex = lam.imag != 0.0
+        n_pairs, odd = divmod(int(is_complex.sum()), 2)
+        leading = slice(0, 2 * n_pairs)
+        if odd or is_complex[2 * n_pairs:].any() or not is_complex[leading].all():
+            raise InputError("eigenvalues_radps must list the complex pairs first, then the real "
+                             f"eigenvalues; got imaginary parts {lam.imag}")
+        if (lam.imag[0:2 * n_pairs:2] <= 0).any() or \
+                (lam[1:2 * n_pairs:2] != np.conj(lam[0:2 * n_pairs:2])).any():
+            raise InputError("each complex pair must be (lambda, conj(lambda)) with Im lambda > 0")
+        Bm = _real_matrix("Bm", self.Bm)
+        n_u = Bm.shape[1]
+        if Bm.shape[0] != n_z:
+            raise InputError(f"Bm must have shape (n_z={n_z}, n_u), got {Bm.shape}")
+        Cm = _real_matrix("Cm", self.Cm)
+        if Cm.shape[1] != n_z:
+            raise InputError(f"Cm must have shape (n_y, n_z={n_z}), got {Cm.shape}")
+        Dm = _real_matrix("Dm", self.Dm, (Cm.shape[0], n_u))
+        if (self.Vx is None) != (self.Dx is None):
+            raise InputError("Vx and Dx must be given together (or both None)")
+        if self.Vx is not None:
+            Vx = _real_matrix("Vx", self.Vx)
+            if Vx.shape[1] != n_z:
+                raise InputError(f"Vx must have shape (n_x, n_z={n_z}), got {Vx.shape}")
+            object.__setattr__(self, "Vx", _frozen(Vx))
+            Dx = _real_matrix("Dx", self.Dx, (Vx.shape[0], n_u))
+            object.__setattr__(self, "Dx", _frozen(Dx))
+        object.__setattr__(self, "eigenvalues_radps", _frozen(lam))
+        object.__setattr__(self, "Bm", _frozen(Bm))
+        object.__setattr__(self, "Cm", _frozen(Cm))
+        object.__setattr__(self, "Dm", _frozen(Dm))
+        object.__setattr__(self, "residualised_eigenvalues_radps",
+                           _frozen(np.asarray(self.residualised_eigenvalues_radps, np.complex128)))
+
+    @property
+    def n_states(self):
+        """int: number of real modal states ``n_z = 2 n_pairs + n_real``."""
+        return self.eigenvalues_radps.size
+
+    @property
+    def n_pairs(self):
+        """int: number of complex-conjugate pairs (2x2 blocks), stored first."""
+        return int(np.count_nonzero(self.eigenvalues_radps.imag)) // 2
+
+    @property
+    def n_real(self):
+        """int: number of real modes (1x1 blocks), stored after the pairs."""
+        return self.n_states - 2 * self.n_pairs
+
+    @property
+    def n_inputs(self):
+        """int: number of inputs ``n_u``."""
+        return self.Bm.shape[1]
+
+    @property
+    def n_outputs(self):
+        """int: number of outputs ``n_y``."""
+        return self.Cm.shape[0]
+
+    @property
+    def Am(self):
+        """ndarray, shape (n_z, n_z): [rad/s] the dense block-diagonal modal state matrix."""
+        n_p = self.n_pairs
+        lam = self.eigenvalues_radps
+        am = np.zeros((self.n_states, self.n_states))
+        pair = np.arange(0, 2 * n_p, 2)
+        am[pair, pair] = am[pair + 1, pair + 1] = lam[pair].real
+        am[pair, pair + 1] = -lam[pair].imag
+        am[pair + 1, pair] = lam[pair].imag
+        real = np.arange(2 * n_p, self.n_states)
+        am[real, real] = lam[real].real
+        return am
+
+    def _complex_diagonal(self, outputs):
+        """Complex diagonal form: ``H(s) = sum_j c_j b_j / (s - lambda_j) + Dm``.
+
+        For a pair stored as ``(p, q) = (Re zeta, Im zeta)``, ``zeta' = lambda zeta + b u`` with
+        ``b = Bm_p + i Bm_q`` and ``y = Cm_p p + Cm_q q = c zeta + conj(c zeta)`` with
+        ``c = (Cm_p - i Cm_q)/2``; its conjugate coordinate carries ``(conj(c), conj(b))``.
+        """
+        n_p = self.n_pairs
+        cm = self.Cm[outputs]
+        c = np.empty((cm.shape[0], self.n_states), dtype=np.complex128)
+        b = np.empty((self.n_states, self.n_inputs), dtype=np.complex128)
+        c_pair = 0.5 * (cm[:, 0:2 * n_p:2] - 1j * cm[:, 1:2 * n_p:2])
+        b_pair = self.Bm[0:2 * n_p:2] + 1j * self.Bm[1:2 * n_p:2]
+        c[:, 0:2 * n_p:2], c[:, 1:2 * n_p:2] = c_pair, np.conj(c_pair)
+        b[0:2 * n_p:2], b[1:2 * n_p:2] = b_pair, np.conj(b_pair)
+        c[:, 2 * n_p:] = cm[:, 2 * n_p:]
+        b[2 * n_p:] = self.Bm[2 * n_p:]
+        return c, b
+
+    def frequency_response(self, omega_radps, *, outputs=None):
+        """Frequency response ``H(i omega) = Cm (i omega I - Am)⁻¹ Bm + Dm``, diagonal scaling.
+
+        In the complex diagonal form (see :meth:`_complex_diagonal`) each frequency costs one
+        scaling of the ``n_z`` modal columns and one ``(n_y, n_z) x (n_z, n_u)`` product,
+        instead of a dense ``n_x x n_x`` solve (physics note §9, "Fast frequency sweeps").
+
+        Parameters
+        ----------
+        omega_radps : array_like, shape (n_w,)
+            [rad/s] angular frequencies (any sign).
+        outputs : sequence of int, optional
+            Output rows to evaluate (default: all ``n_y``).
+
+        Returns
+        -------
+        H : ndarray, shape (n_w, n_sel, n_u), complex
+            [output/input] transfer matrices y/u. For an unstable system this is the transfer
+            function on the imaginary axis, not a physical steady state; a pole exactly at
+            ``i omega`` gives ``inf``.
+        """
+        omega = _frequency_grid(omega_radps)
+        rows = _index_selection("outputs", outputs, self.n_outputs)
+        c, b = self._complex_diagonal(rows)
+        lam = self.eigenvalues_radps
+        d = self.Dm[rows]
+        response = np.empty((omega.size, rows.size, self.n_inputs), dtype=np.complex128)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for w0 in range(0, omega.size, _FREQUENCY_CHUNK):
+                w = omega[w0:w0 + _FREQUENCY_CHUNK]
+                scale = 1.0 / (1j * w[:, None] - lam[None, :])          # (n_wc, n_z)
+                np.matmul(c[None, :, :] * scale[:, None, :], b, out=response[w0:w0 + w.size])
+        response += d
+        return response
+
+
+def _validate_descriptor(A, B, G, C, D):
+    """Check the shapes of a descriptor system ``A x' + B x = G u, y = C x + D u``."""
+    A = _real_matrix("A", A)
+    n_x = A.shape[0]
+    if A.shape != (n_x, n_x) or n_x == 0:
+        raise InputError(f"A must be square and non-empty, got shape {A.shape}")
+    B = _real_matrix("B", B, (n_x, n_x))
+    G = _real_matrix("G", G)
+    if G.shape[0] != n_x:
+        raise InputError(f"G must have shape (n_x={n_x}, n_u), got {G.shape}")
+    C = _real_matrix("C", C)
+    if C.shape[1] != n_x:
+        raise InputError(f"C must have shape (n_y, n_x={n_x}), got {C.shape}")
+    D = _real_matrix("D", D, (C.shape[0], G.shape[1]))
+    return A, B, G, C, D
+
+
+def modal_decomposition(A, B, G, C, D, *, cutoff_radps=None, algebraic_rtol=ALGEBRAIC_RTOL,
+                        max_condition=MAX_EIGENVECTOR_CONDITION):
+    """Real modal form of the descriptor system ``A x' + B x = G u``, ``y = C x + D u``.
+
+    Algorithm (physics note §9)::
+
+        T = -B⁻¹A = V diag(mu) V⁻¹                      dense eig, V⁻¹ rows by an LU solve
+        x = V zeta:   -mu_j zeta_j' + zeta_j = g_j,     g = V⁻¹ B⁻¹ G u
+        |mu_j| <= rtol max|mu|:  zeta_j = g_j           algebraic (lambda = inf)
+        otherwise, lambda_j = 1/mu_j:
+                      zeta_j' = lambda_j (zeta_j - g_j) = lambda_j zeta_j + b_j u,
+                      b_j = -lambda_j (V⁻¹ B⁻¹ G)_j
+        kept modes (|lambda_j| < cutoff): dynamic;  all others: quasi-static, zeta_j = g_j.
+
+    The quasi-static part needs no eigenvectors of the (many, clustered) algebraic directions:
+    since ``sum_all v_j w_j = I``, it is ``(I - sum_kept v_j w_j) B⁻¹ G``, so
+
+        Dx = B⁻¹G - Vx Zss,   Dm = D + C Dx,     Zss = real form of g per unit u,
+
+    which makes the ``omega = 0`` gain ``C B⁻¹ G + D`` exact whatever is residualised. At
+    ``omega < |lambda_j|`` a residualised mode with residue ``r_j`` (its ``C v_j g_j`` times
+    ``-lambda_j``) errs by ``r_j i omega / (lambda_j (i omega - lambda_j))``, i.e. by at most
+    ``|r_j| omega / (|lambda_j| (|lambda_j| - omega))`` — about ``omega/|lambda_j|`` of its
+    static gain. A residualised *unstable* mode would be silently stabilised, so it is refused.
+    Complex
+    pairs become real 2x2 blocks on ``(Re zeta, Im zeta)`` (module docstring, *State layout*):
+    the physical contribution of a pair is ``2 Re(v zeta)``, so ``Vx`` holds ``(2 Re v, -2 Im v)``.
+
+    Parameters
+    ----------
+    A, B : array_like, shape (n_x, n_x)
+        Descriptor matrices of eq. 40. ``A`` may be singular; ``B`` must be nonsingular.
+    G : array_like, shape (n_x, n_u)
+        Input matrix.
+    C : array_like, shape (n_y, n_x)
+        Output matrix.
+    D : array_like, shape (n_y, n_u)
+        Feedthrough.
+    cutoff_radps : float, optional
+        [rad/s] keep the modes with ``|lambda| < cutoff_radps``; residualise the rest statically.
+        None keeps every dynamic mode.
+    algebraic_rtol : float
+        [-] ``|mu| <= algebraic_rtol max|mu|`` is algebraic (see :data:`ALGEBRAIC_RTOL`).
+    max_condition : float
+        [-] largest accepted condition estimate of ``V`` (see :data:`MAX_EIGENVECTOR_CONDITION`).
+
+    Returns
+    -------
+    ModalSystem
+        With ``Vx``/``Dx`` set, ``n_algebraic``, the residualised eigenvalues and
+        ``eigenvector_condition``.
+
+    Raises
+    ------
+    InputError
+        Wrong shapes, non-finite entries, a bad ``cutoff_radps``/tolerance, or a cutoff that
+        would residualise an unstable mode (``Re lambda > 0``).
+    ModalDecompositionError
+        ``B`` numerically singular; number of algebraic directions differing from
+        ``n_x - rank(T)`` (index > 1, or ``algebraic_rtol`` below the eigenvalue noise);
+        eigenvector matrix numerically singular.
+    """
+    A, B, G, C, D = _validate_descriptor(A, B, G, C, D)
+    if cutoff_radps is not None:
+        cutoff_radps = _positive_finite("cutoff_radps", cutoff_radps)
+    algebraic_rtol = _positive_finite("algebraic_rtol", algebraic_rtol)
+    max_condition = _positive_finite("max_condition", max_condition)
+    n_x, eps = A.shape[0], np.finfo(np.float64).eps
+
+    # 1. T = -B⁻¹A and B⁻¹G through one LU of B; an exactly singular B only warns in LAPACK.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sla.LinAlgWarning)
+        lu_b = sla.lu_factor(B, check_finite=False)
+    rcond_b = _rcond(lu_b, B)
+    if not rcond_b > eps:
+        raise ModalDecompositionError(
+            f"B is numerically singular (1-norm reciprocal condition {rcond_b:.3e} <= eps); "
+            "the B⁻¹A route needs a nonsingular B (no free rigid-body directions in B)")
+    T = -sla.lu_solve(lu_b, A, check_finite=False)
+    BG = sla.lu_solve(lu_b, G, check_finite=False)
+
+    # 2. Eigen-decomposition; mu ≈ 0 are the algebraic (infinite-lambda) directions.
+    mu, V = sla.eig(T, check_finite=False)
+    mu = np.asarray(mu, dtype=np.complex128)
+    V = np.asarray(V, dtype=np.complex128)
+    abs_mu = np.abs(mu)
+    algebraic = abs_mu <= algebraic_rtol * (abs_mu.max() if n_x else 0.0)
+    n_algebraic = int(algebraic.sum())
+    # Index-1 check (physics note §9): the mu = 0 eigenvectors span n_x - rank(T) dimensions.
+    # Singular values are perfectly conditioned, so rank(T) is a reliable second opinion.
+    sigma = sla.svdvals(T, check_finite=False)
+    rank_T = int(np.count_nonzero(sigma > (sigma[0] if n_x else 0.0) * n_x * eps))
+    if n_algebraic != n_x - rank_T:
+        boundary = (np.sort(abs_mu)[max(n_x - rank_T - 2, 0):n_x - rank_T + 2]
+                    / (abs_mu.max() or 1.0))
+        raise ModalDecompositionError(
+            f"{n_algebraic} directions have |mu| <= {algebraic_rtol:g} max|mu|, but "
+            f"n_x - rank(T) = {n_x} - {rank_T} = {n_x - rank_T}: the DAE has index > 1 or "
+            f"algebraic_rtol is off the eigenvalue noise (sorted |mu|/max|mu| around the "
+            f"boundary: {np.array2string(boundary, precision=2)})")
+
+    # 3. Rows of V⁻¹ for the kept modes, by one LU of V (V^T w_j = e_j), with a condition check.
+    lu_v = sla.lu_factor(V, check_finite=False)
+    rcond_v = _rcond(lu_v, V)
+    condition = 1.0 / rcond_v if rcond_v > 0 else math.inf
+    if not condition <= max_condition:
+        raise ModalDecompositionError(
+            f"eigenvector matrix V is numerically singular (1-norm condition estimate "
+            f"{condition:.3e} > max_condition {max_condition:.3e}): T = -B⁻¹A is (nearly) "
+            "defective (Jordan block, index-2 DAE, or repeated eigenvalues)")
+
+    with np.errstate(divide="ignore"):
+        lam_all = np.where(algebraic, np.inf, 1.0 / np.where(algebraic, 1.0, mu))
+    dynamic = ~algebraic
+    kept = dynamic & (np.abs(lam_all) < (cutoff_radps if cutoff_radps is not None else np.inf))
+    unstable_dropped = lam_all[dynamic & ~kept]
+    unstable_dropped = unstable_dropped[unstable_dropped.real > 0]
+    if unstable_dropped.size:
+        raise InputError(
+            f"cutoff_radps = {cutoff_radps!r} would residualise {unstable_dropped.size} unstable "
+            f"mode(s), e.g. lambda = {unstable_dropped[np.argmin(np.abs(unstable_dropped))]:.6g} "
+            "rad/s: raise the cutoff above their |lambda| to keep the instability")
+    # A real T gives exactly real (Im mu == 0) or exactly conjugate eigenpairs; a pair is
+    # represented by lambda with Im lambda > 0, i.e. Im mu < 0.
+    pair_idx = np.flatnonzero(kept & (mu.imag < 0))
+    real_idx = np.flatnonzero(kept & (mu.imag == 0))
+    pair_idx = pair_idx[np.lexsort((lam_all[pair_idx].imag, np.abs(lam_all[pair_idx])))]
+    real_idx = real_idx[np.lexsort((lam_all[real_idx].real, np.abs(lam_all[real_idx])))]
+    n_p, n_r = pair_idx.size, real_idx.size
+    n_z = 2 * n_p + n_r
+
+    kept_idx = np.concatenate([pair_idx, real_idx])
+    unit = np.zeros((n_x, kept_idx.size), dtype=np.complex128)
+    unit[kept_idx, np.arange(kept_idx.size)] = 1.0
+    w_rows = sla.lu_solve(lu_v, unit, trans=1, check_finite=False).T      # (n_kept, n_x)
+    g = w_rows @ BG                                                      # (n_kept, n_u)
+    lam_kept = lam_all[kept_idx]
+    b = -lam_kept[:, None] * g
+    v = V[:, kept_idx]
+
+    real = slice(2 * n_p, n_z)
+    Vx = np.empty((n_x, n_z))
+    Bm = np.empty((n_z, G.shape[1]))
+    Zss = np.empty((n_z, G.shape[1]))
+    eigenvalues = np.empty(n_z, dtype=np.complex128)
+    Vx[:, 0:2 * n_p:2], Vx[:, 1:2 * n_p:2] = 2.0 * v[:, :n_p].real, -2.0 * v[:, :n_p].imag
+    Vx[:, real] = v[:, n_p:].real
+    for target, source in ((Bm, b), (Zss, g)):
+        target[0:2 * n_p:2], target[1:2 * n_p:2] = source[:n_p].real, source[:n_p].imag
+        target[real] = source[n_p:].real
+    eigenvalues[0:2 * n_p:2], eigenvalues[1:2 * n_p:2] = lam_kept[:n_p], np.conj(lam_kept[:n_p])
+    eigenvalues[real] = lam_kept[n_p:].real
+
+    Dx = BG - Vx @ Zss
+    residualised = lam_all[dynamic & ~kept]
+    return ModalSystem(
+        eigenvalues_radps=eigenvalues, Bm=Bm, Cm=C @ Vx, Dm=D + C @ Dx, Vx=Vx, Dx=Dx,
+        n_algebraic=n_algebraic,
+        residualised_eigenvalues_radps=residualised[np.lexsort((residualised.imag,
+                                                                np.abs(residualised)))],
+        cutoff_radps=cutoff_radps, eigenvector_condition=condition)
+
+
+def direct_frequency_response(A, B, G, C, D, omega_radps):
+    """Reference frequency response ``C (i omega A + B)⁻¹ G + D``, a dense solve per frequency.
+
+    Parameters
+    ----------
+    A, B : array_like, shape (n_x, n_x)
+        Descriptor matrices.
+    G : array_like, shape (n_x, n_u)
+        Input matrix.
+    C : array_like, shape (n_y, n_x)
+        Output matrix.
+    D : array_like, shape (n_y, n_u)
+        Feedthrough.
+    omega_radps : array_like, shape (n_w,)
+        [rad/s] angular frequencies.
+
+    Returns
+    -------
+    H : ndarray, shape (n_w, n_y, n_u), complex
+        [output/input] transfer matrices y/u.
+
+    Raises
+    ------
+    InputError
+        Bad shapes, or ``i omega A + B`` singular (a pole on the imaginary axis).
+    """
+    A, B, G, C, D = _validate_descriptor(A, B, G, C, D)
+    omega = _frequency_grid(omega_radps)
+    response = np.empty((omega.size, C.shape[0], G.shape[1]), dtype=np.complex128)
+    for k, w in enumerate(omega):
+        try:
+            x = sla.solve(1j * w * A + B, G, check_finite=False)
+        except np.linalg.LinAlgError:
+            raise InputError(f"i omega A + B is singular at omega_radps = {w!r}: "
+                             "a pole lies on the imaginary axis") from None
+        response[k] = C @ x + D
+    return response
+
+
+def state_from_modal(system, z, u, *, states=None):
+    """Reconstruct physical states ``x = Vx z + Dx u`` from the modal state and the input.
+
+    Parameters
+    ----------
+    system : ModalSystem
+        A system carrying ``Vx``/``Dx`` (as built by :func:`modal_decomposition`).
+    z : array_like, shape (n_z,) or (n_k, n_z)
+        Modal state(s), e.g. :attr:`SimulationResult.z_final` or :attr:`Stepper.state`.
+    u : array_like, shape (n_u,) or (n_k, n_u)
+        Input(s) applied at the same instants (the algebraic part responds instantly).
+    states : sequence of int, optional
+        Physical state indices to reconstruct (default: all ``n_x``).
+
+    Returns
+    -------
+    x : ndarray, shape (n_sel,) or (n_k, n_sel)
+        Physical states.
+    """
+    if not isinstance(system, ModalSystem):
+        raise InputError(f"system must be a ModalSystem, got {type(system).__name__}")
+    if system.Vx is None:
+        raise InputError("this ModalSystem has no physical-state map (Vx, Dx are None)")
+    z = np.asarray(z, dtype=np.float64)
+    u = np.asarray(u, dtype=np.float64)
+    if z.ndim not in (1, 2) or z.shape[-1] != system.n_states:
+        raise InputError(f"z must have shape (n_z={system.n_states},) or (n_k, n_z), "
+                         f"got {z.shape}")
+    if u.shape != z.shape[:-1] + (system.n_inputs,):
+        raise InputError(f"u must have shape {z.shape[:-1] + (system.n_inputs,)}, got {u.shape}")
+    rows = _index_selection("states", states, system.Vx.shape[0])
+    return z @ system.Vx[rows].T + u @ system.Dx[rows].T
+
+
+# ----------------------------------------------------------------------------------------------
+# Exact zero-order-hold discretisation
+# ----------------------------------------------------------------------------------------------
+
+def _phi1(x):
+    """``phi1(x) = (e^x - 1) / x`` elementwise, exact at and near ``x = 0`` (real or complex).
+
+    ``|x| < PHI1_SERIES_THRESHOLD``: ``1 + x/2 + x²/6 + x³/24`` (Horner). Otherwise
+    ``e^x - 1`` without cancellation: ``expm1(x)`` for real ``x``; for ``x = a + ib``,
+    ``e^x - 1 = expm1(a) cos b - 2 sin²(b/2) + i e^a sin b``.
+    """
+    x = np.asarray(x)
+    out = np.empty_like(x)
+    small = np.abs(x) < PHI1_SERIES_THRESHOLD
+    xs = x[small]
+    out[small] = 1.0 + xs * (1.0 / 2.0 + xs * (1.0 / 6.0 + xs * (1.0 / 24.0)))
+    xl = x[~small]
+    with np.errstate(over="ignore", invalid="ignore"):
+        if np.iscomplexobj(xl):
+            a, b = xl.real, xl.imag
+            em1 = ((np.expm1(a) * np.cos(b) - 2.0 * np.sin(0.5 * b) ** 2)
+                   + 1j * (np.exp(a) * np.sin(b)))
+        else:
+            em1 = np.expm1(xl)
+        out[~small] = em1 / xl
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class DiscreteModalSystem:
+    """Exact zero-order-hold discretisation of a :class:`ModalSystem`.
+
+    ``z_{k+1} = Phi z_k + Gamma u_k``, ``y_k = C z_k + D u_k``, with ``u`` constant on
+    ``[t_k, t_k + dt)``. ``Phi`` is block diagonal and stored compactly as the complex diagonal
+    of the pairs and the real diagonal of the real modes (same state layout as the system).
+
+    Parameters
+    ----------
+    system : ModalSystem
+        The continuous modal system (eigenvalues, ``Cm``, ``Dm``, state map).
+    dt_s : float
+        [s] time step.
+    phi_pairs : ndarray, shape (n_pairs,), complex
+        [-] ``exp(lambda_j dt)`` of each pair's representative ``lambda_j`` (Im > 0).
+    phi_real : ndarray, shape (n_real,)
+        [-] ``exp(lambda_j dt)`` of each real mode.
+    Gamma : ndarray, shape (n_z, n_u)
+        [state/input] ZOH input matrix.
+    """
+
+    system: ModalSystem
+    dt_s: float
+    phi_pairs: np.ndarray
+    phi_real: np.ndarray
+    Gamma: np.ndarray
+
+    def __post_init__(self):
+        if not isinstance(self.system, ModalSystem):
+            raise InputError(f"system must be a ModalSystem, got {type(self.system).__name__}")
+        object.__setattr__(self, "dt_s", _positive_finite("dt_s", self.dt_s))
+        phi_pairs = np.asarray(self.phi_pairs, dtype=np.complex128)
+        phi_real = np.asarray(self.phi_real, dtype=np.float64)
+        if phi_pairs.shape != (self.system.n_pairs,) or phi_real.shape != (self.system.n_real,):
+            raise InputError(f"phi_pairs/phi_real must have shapes ({self.system.n_pairs},)/"
+                             f"({self.system.n_real},), got {phi_pairs.shape}/{phi_real.shape}")
+        gamma = _real_matrix("Gamma", self.Gamma, self.system.Bm.shape)
+        if not (np.isfinite(phi_pairs).all() and np.isfinite(phi_real).all()):
+            raise InputError("phi_pairs/phi_real must be finite")
+        object.__setattr__(self, "phi_pairs", _frozen(phi_pairs))
+        object.__setattr__(self, "phi_real", _frozen(phi_real))
+        object.__setattr__(self, "Gamma", _frozen(gamma))
+
+    @property
+    def n_states(self):
+        """int: number of real modal states ``n_z``."""
+        return self.system.n_states
+
+    @property
+    def n_inputs(self):
+        """int: number of inputs ``n_u``."""
+        return self.system.n_inputs
+
+    @property
+    def n_outputs(self):
+        """int: number of outputs ``n_y``."""
+        return self.system.n_outputs
+
+    @property
+    def C(self):
+        """ndarray, shape (n_y, n_z): output matrix (``system.Cm``)."""
+        return self.system.Cm
+
+    @property
+    def D(self):
+        """ndarray, shape (n_y, n_u): feedthrough (``system.Dm``)."""
+        return self.system.Dm
+
+    @property
+    def Phi(self):
+        """ndarray, shape (n_z, n_z): dense block-diagonal state-transition matrix.
+
+        A pair block on ``(Re zeta, Im zeta)`` is ``[[Re phi, -Im phi], [Im phi, Re phi]]``.
+        Meant for references and interoperability (e.g. ``scipy.signal.dlsim``).
+        """
+        n_p = self.system.n_pairs
+        phi = np.zeros((self.n_states, self.n_states))
+        pair = np.arange(0, 2 * n_p, 2)
+        phi[pair, pair] = phi[pair + 1, pair + 1] = self.phi_pairs.real
+        phi[pair, pair + 1] = -self.phi_pairs.imag
+        phi[pair + 1, pair] = self.phi_pairs.imag
+        real = np.arange(2 * n_p, self.n_states)
+        phi[real, real] = self.phi_real
+        return phi
+
+
+def discretize(system, dt_s):
+    """Exact zero-order-hold discretisation of a modal system, in closed form per block.
+
+    Algorithm: to integrate ``zeta' = lambda zeta + b u`` over one step with ``u`` held, the
+    scipy ``lsim`` augmented exponential ``expm([[lambda dt, b dt], [0, 0]])`` has the closed
+    form ``[[e^{lambda dt}, dt phi1(lambda dt) b], [0, 1]]``, ``phi1(x) = (e^x - 1)/x``::
+
+        zeta_{k+1} = e^{lambda dt} zeta_k + dt phi1(lambda dt) b u_k
+
+    evaluated vectorised over all modes (complex ``lambda`` for the pairs, real for the rest),
+    with a Taylor branch for ``|lambda dt| < PHI1_SERIES_THRESHOLD`` so that ``lambda ≈ 0``
+    (rigid-body integrators, ``phi1(0) = 1``) is exact and never divides by ``lambda``. A pair
+    then maps to the real rows ``Gamma_p + i Gamma_q = dt phi1(lambda dt) (Bm_p + i Bm_q)``.
+
+    Parameters
+    ----------
+    system : ModalSystem
+        Continuous modal system.
+    dt_s : float
+        [s] time step, finite and > 0.
+
+    Returns
+    -------
+    DiscreteModalSystem
+
+    Raises
+    ------
+    InputError
+        ``dt_s`` not finite and > 0, or an unstable mode overflowing in one step.
+    """
+    if not isinstance(system, ModalSystem):
+        raise InputError(f"system must be a ModalSystem, got {type(system).__name__}")
+    dt = _positive_finite("dt_s", dt_s)
+    n_p, n_z = system.n_pairs, system.n_states
+    lam = system.eigenvalues_radps
+    x_pairs = lam[0:2 * n_p:2] * dt
+    x_real = lam[2 * n_p:].real * dt
+    with np.errstate(over="ignore"):
+        phi_pairs, phi_real = np.exp(x_pairs), np.exp(x_real)
+    gamma_pairs = dt * _phi1(x_pairs)
+    gamma_real = dt * _phi1(x_real)
+    finite = (np.isfinite(phi_pairs).all() and np.isfinite(phi_real).all()
+              and np.isfinite(gamma_pairs).all() and np.isfinite(gamma_real).all())
+    if not finite:
+        raise InputError(f"dt_s = {dt!r} overflows exp(lambda dt) for max Re(lambda) = "
+                         f"{lam.real.max():.6g} rad/s: the step is far too long for this mode")
+    Bm = system.Bm
+    gb = gamma_pairs[:, None] * (Bm[0:2 * n_p:2] + 1j * Bm[1:2 * n_p:2])
+    Gamma = np.empty_like(Bm)
+    Gamma[0:2 * n_p:2], Gamma[1:2 * n_p:2] = gb.real, gb.imag
+    Gamma[2 * n_p:n_z] = gamma_real[:, None] * Bm[2 * n_p:]
+    return DiscreteModalSystem(system=system, dt_s=dt, phi_pairs=phi_pairs, phi_real=phi_real,
+                               Gamma=Gamma)
+
+
+# ----------------------------------------------------------------------------------------------
+# Batch propagation
+# ----------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Output of :func:`simulate`.
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (n_steps,)
+        [s] sample times ``k dt``, ``k = 0 .. n_steps - 1``.
+    y : ndarray, shape (n_steps, n_sel)
+        Outputs ``y_k = C z_k + D u_k``: the state at the *start* of step ``k`` (before ``u_k``
+        acts on it) plus the instantaneous feedthrough of ``u_k``.
+    z_final : ndarray, shape (n_z,)
+        Modal state ``z_{n_steps}`` after the last step (feed it back as ``z0`` to continue).
+    outputs : ndarray, shape (n_sel,), int
+        Indices of the output rows in ``y``.
+    """
+
+    t_s: np.ndarray
+    y: np.ndarray
+    z_final: np.ndarray
+    outputs: np.ndarray
+
+
+def _scan_blocks(u_blocks, z_blocks, phi, phi_block, z_start):
+    """Diagonal recursion ``z[k+1] = phi z[k] + u[k]`` over a chunk, vectorised over modes.
+
+    ``u_blocks``/``z_blocks`` are ``(n_blocks, L_b, n)`` views of ``L = n_blocks L_b``
+    consecutive steps (real or complex); ``phi_block = phi**L_b``. Writes ``z[k]`` for the
+    ``L`` steps of the chunk, starting from ``z[0] = z_start``, and returns ``z[L]``.
+
+    Algorithm (three passes over the chunk, a Python loop of ``2 L_b + n_blocks`` numpy calls
+    instead of ``L``):
+
+    1. block-local end values from a zero start, by Horner over each block (all blocks at
+       once, the accumulator stays in cache): ``e[b] = sum_i phi**(L_b-1-i) u[b, i]``;
+    2. block-start states, a short sequential carry: ``z[b+1, 0] = phi**L_b z[b, 0] + e[b]``;
+    3. the recursion itself inside every block from its true start (all blocks at once):
+       ``z[b, m] = phi z[b, m-1] + u[b, m-1]``.
+
+    Exact in exact arithmetic, and each step is the same two roundings as the sequential
+    recursion, stable mode or not.
+    """
+    n_blocks, block = z_blocks.shape[:2]
+    local_end = u_blocks[:, 0].copy()
+    for i in range(1, block):
+        local_end *= phi
+        local_end += u_blocks[:, i]
+    starts = np.empty((n_blocks + 1, phi.size), dtype=z_blocks.dtype)
+    starts[0] = z_start
+    for b in range(n_blocks):
+        np.multiply(starts[b], phi_block, out=starts[b + 1])
+        starts[b + 1] += local_end[b]
+    z_blocks[:, 0] = starts[:-1]
+    for m in range(1, block):
+        np.multiply(z_blocks[:, m - 1], phi, out=z_blocks[:, m])
+        z_blocks[:, m] += u_blocks[:, m - 1]
+    return starts[-1]
+
+
+def _split(n_items, n_parts):
+    """``n_parts`` contiguous slices covering ``range(n_items)`` as evenly as possible."""
+    edges = np.linspace(0, n_items, n_parts + 1).round().astype(int)
+    return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+
+
+def simulate(system, u, z0=None, *, outputs=None, chunk_steps=DEFAULT_CHUNK_STEPS):
+    """Batch ZOH propagation of a discrete modal system.
+
+    ``z_{k+1} = Phi z_k + Gamma u_k`` and ``y_k = C z_k + D u_k`` for ``k = 0 .. n_steps-1``:
+    ``y_k`` is the output at ``t_k = k dt`` from the state at the *start* of step ``k`` (before
+    the input ``u_k`` acts on it) plus the feedthrough of ``u_k``, as in ``scipy.signal.dlsim``.
+
+    Algorithm, per chunk of ``chunk_steps`` steps (memory stays bounded)::
+
+        U = u_chunk @ Gamma.T                           one BLAS GEMM
+        Z: z[k+1] = phi * z[k] + U[k]                   blocked diagonal scan (below)
+        Y = [Z, u_chunk] @ [C, D].T                     one BLAS GEMM, written into the result
+
+    The scan (:func:`_scan_blocks`) runs on the complex view of the pair columns and the real
+    view of the real columns, vectorised over all modes and blocks: ``~2 sqrt(chunk)`` numpy
+    calls per chunk, none per step. The modes are split into ``_SCAN_WORKERS`` groups run in
+    threads (numpy releases the GIL inside its loops), so the scan uses every core as the GEMMs
+    do. The scan was measured against ``scipy.signal.lfilter`` per mode (same cost for the
+    recursion alone, but lfilter needs contiguous complex per-mode series, i.e. packing copies
+    and a transposed layout) and chosen because it reads and writes the GEMM operands in place.
+    Results are bitwise reproducible run to run on a given machine (fixed operation order,
+    fixed mode split; BLAS with a fixed thread count).
+
+    Parameters
+    ----------
+    system : DiscreteModalSystem
+        The discretised modal system.
+    u : array_like, shape (n_steps, n_u)
+        Inputs, constant over each step ``[t_k, t_k + dt)``.
+    z0 : array_like, shape (n_z,), optional
+        Initial modal state (default zero, i.e. the linearisation point).
+    outputs : sequence of int, optional
+        Output rows to compute (default all ``n_y``).
+    chunk_steps : int
+        Steps per chunk (rounded up to a multiple of the scan block); work memory
+        ``~ chunk_steps (2 n_z + n_u) 8`` bytes besides the result.
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    InputError
+        Wrong ``u``/``z0`` shape, non-finite values, bad ``outputs`` or ``chunk_steps``.
+    """
+    if not isinstance(system, DiscreteModalSystem):
+        raise InputError(f"system must be a DiscreteModalSystem, got {type(system).__name__}")
+    n_z, n_u, n_p = system.n_states, system.n_inputs, system.system.n_pairs
+    n_r = n_z - 2 * n_p
+    u = np.asarray(u)
+    if u.ndim != 2 or u.shape[1] != n_u or np.iscomplexobj(u):
+        raise InputError(f"u must be real with shape (n_steps, n_u={n_u}), got shape {u.shape} "
+                         f"dtype {u.dtype}")
+    u = np.asarray(u, dtype=np.float64)
+    if not np.isfinite(u).all():
+        step, column = np.argwhere(~np.isfinite(u))[0]
+        raise InputError(f"u has a non-finite value {u[step, column]} at step {step}, "
+                         f"input {column}")
+    z = _initial_state(z0, n_z)
+    rows = _index_selection("outputs", outputs, system.n_outputs)
+    if isinstance(chunk_steps, bool) or not isinstance(chunk_steps, (int, np.integer)) \
+            or chunk_steps < 1:
+        raise InputError(f"chunk_steps must be a positive integer, got {chunk_steps!r}")
+    n_steps = u.shape[0]
+    block = _SCAN_BLOCK_STEPS
+    chunk = -(-min(int(chunk_steps), max(n_steps, 1)) // block) * block
+
+    # Work arrays. work = [Z | u | pad] and modal_input = [U | pad] have an even number of
+    # float64 per row, so that their pair columns view as complex128 (zero pads in Gamma, C).
+    n_w = n_z + n_u + (n_z + n_u) % 2
+    n_zp = n_z + n_z % 2
+    work = np.zeros((chunk, n_w))
+    modal_input = np.zeros((chunk, n_zp))
+    gamma_t = np.zeros((n_zp, n_u))
+    gamma_t[:n_z] = system.Gamma
+    gamma_t = gamma_t.T
+    output_t = np.zeros((rows.size, n_w))
+    output_t[:, :n_z] = system.C[rows]
+    output_t[:, n_z:n_z + n_u] = system.D[rows]
+    output_t = output_t.T
+    u_slot = slice(n_z, n_z + n_u)
+    phi_pairs, phi_real = system.phi_pairs, system.phi_real
+    pair_block, real_block = phi_pairs ** block, phi_real ** block
+
+    # One task per (mode kind, group); a group is a contiguous range of modes.
+    workers = _SCAN_WORKERS if n_z * n_steps >= _THREADED_SCAN_MIN_WORK else 1
+    groups = [(kind, part) for kind, n in (("pairs", n_p), ("real", n_r))
+              for part in _split(n, workers) if part.stop > part.start]
+
+    y = np.empty((n_steps, rows.size))
+    z_next = np.empty(n_z)
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        for k0 in range(0, n_steps, chunk):
+            n_k = min(chunk, n_steps - k0)
+            n_blocks = -(-n_k // block)
+            n_k_padded = n_blocks * block
+            work[:n_k, u_slot] = u[k0:k0 + n_k]
+            work[n_k:n_k_padded, u_slot] = 0.0   # padded steps: zero input, never output
+            np.matmul(work[:n_k_padded, u_slot], gamma_t, out=modal_input[:n_k_padded])
+            shape_p, shape_r = (n_blocks, block, n_p), (n_blocks, block, n_r)
+            views = {
+                "pairs": (modal_input[:n_k_padded, :2 * n_p].view(np.complex128)
+                          .reshape(shape_p, copy=False),
+                          work[:n_k_padded, :2 * n_p].view(np.complex128)
+                          .reshape(shape_p, copy=False),
+                          phi_pairs, pair_block, z[:2 * n_p].view(np.complex128),
+                          z_next[:2 * n_p].view(np.complex128)),
+                "real": (modal_input[:n_k_padded, 2 * n_p:n_z].reshape(shape_r, copy=False),
+                         work[:n_k_padded, 2 * n_p:n_z].reshape(shape_r, copy=False),
+                         phi_real, real_block, z[2 * n_p:], z_next[2 * n_p:]),
+            }
+
+            def scan(task, views=views):
+                kind, part = task
+                u_v, z_v, phi, phi_b, start, end = views[kind]
+                end[part] = _scan_blocks(u_v[..., part], z_v[..., part], phi[part],
+                                         phi_b[part], start[part])
+
+            for _ in pool.map(scan, groups):
+                pass
+            z, z_next = (z_next, z) if n_k == n_k_padded else (work[n_k, :n_z].copy(), z)
+            np.matmul(work[:n_k], output_t, out=y[k0:k0 + n_k])
+    return SimulationResult(t_s=np.arange(n_steps) * system.dt_s, y=y, z_final=z, outputs=rows)
+
+
+def _initial_state(z0, n_z):
+    """Validated float64 copy of the initial modal state (zeros if None)."""
+    if z0 is None:
+        return np.zeros(n_z)
+    z = np.array(z0, dtype=np.float64, copy=True)
+    if z.shape != (n_z,):
+        raise InputError(f"z0 must have shape (n_z={n_z},), got {z.shape}")
+    if not np.isfinite(z).all():
+        raise InputError(f"z0 has non-finite entries at {np.flatnonzero(~np.isfinite(z))[:5]}")
+    return z
+
+
+# ----------------------------------------------------------------------------------------------
+# Per-step propagation
+# ----------------------------------------------------------------------------------------------
+
+class Stepper:
+    """Per-step propagation of a discrete modal system, for closed loops.
+
+    Each :meth:`step` returns ``y_k = C z_k + D u_k`` and then advances
+    ``z_{k+1} = Phi z_k + Gamma u_k`` — the convention of :func:`simulate`. A step is two BLAS
+    GEMVs and three in-place vector operations on preallocated, 64-byte-aligned buffers::
+
+        w = [z | u_k]            (u_k copied into its slot)
+        y = [C, D] @ w           GEMV
+        g = Gamma @ u_k          GEMV
+        zeta *= phi_pairs        complex view of the pair states
+        r *= phi_real            real modes
+        z += g
+
+    Determinism: two Steppers fed the same inputs give bitwise identical outputs (same kernels,
+    same alignment, fixed BLAS threads). Against :func:`simulate` they agree to a few ulp per
+    step (~1e-14 relative), not bitwise: the batch uses GEMM and the blocked scan, whose
+    operation order differs from the sequential GEMV recursion.
+
+    Parameters
+    ----------
+    system : DiscreteModalSystem
+        The discretised modal system.
+    z0 : array_like, shape (n_z,), optional
+        Initial modal state (default zero); also the state :meth:`reset` returns to.
+    outputs : sequence of int, optional
+        Output rows returned by :meth:`step` (default all ``n_y``).
+    """
+
+    def __init__(self, system, z0=None, *, outputs=None):
+        if not isinstance(system, DiscreteModalSystem):
+            raise InputError(f"system must be a DiscreteModalSystem, got {type(system).__name__}")
+        n_z, n_u, n_p = system.n_states, system.n_inputs, system.system.n_pairs
+        rows = _index_selection("outputs", outputs, system.n_outputs)
+        self._system = system
+        self._outputs = rows
+        self._z_initial = _initial_state(z0, n_z)
+        self._n_z, self._n_u, self._n_y = n_z, n_u, rows.size
+        self._u_shape = (n_u,)
+        self._w = _aligned_zeros(n_z + n_u)
+        self._z = self._w[:n_z]
+        self._u = self._w[n_z:]
+        self._z_pairs = self._z[:2 * n_p].view(np.complex128)
+        self._z_real = self._z[2 * n_p:]
+        self._output_matrix = _aligned_zeros((rows.size, n_z + n_u))
+        self._output_matrix[:, :n_z] = system.C[rows]
+        self._output_matrix[:, n_z:] = system.D[rows]
+        self._gamma = _aligned_zeros((n_z, n_u))
+        self._gamma[:] = system.Gamma
+        self._phi_pairs = _aligned_zeros(n_p, np.complex128)
+        self._phi_pairs[:] = system.phi_pairs
+        self._phi_real = _aligned_zeros(n_z - 2 * n_p)
+        self._phi_real[:] = system.phi_real
+        self._modal_input = _aligned_zeros(n_z)
+        self.reset()
+
+    @property
+    def system(self):
+        """DiscreteModalSystem: the system being propagated."""
+        return self._system
+
+    @property
+    def outputs(self):
+        """ndarray, shape (n_sel,), int: output rows returned by :meth:`step`."""
+        return self._outputs.copy()
+
+    @property
+    def state(self):
+        """ndarray, shape (n_z,): copy of the current modal state ``z_k``."""
+        return self._z.copy()
+
+    @property
+    def steps_taken(self):
+        """int: number of steps since construction or the last :meth:`reset`."""
+        return self._steps
+
+    def reset(self, z0=None):
+        """Return to ``z0`` (default: the constructor's ``z0``) and zero the step counter."""
+        self._z[:] = self._z_initial if z0 is None else _initial_state(z0, self._n_z)
+        self._u[:] = 0.0
+        self._steps = 0
+
+    def step(self, u_k, out=None):
+        """Output at the start of the step, then advance the state by one step.
+
+        Parameters
+        ----------
+        u_k : array_like, shape (n_u,)
+            Input held over ``[t_k, t_k + dt)``.
+        out : ndarray, shape (n_sel,), float64, C-contiguous, optional
+            Where to write ``y_k`` (avoids the one allocation of a step).
+
+        Returns
+        -------
+        y_k : ndarray, shape (n_sel,)
+            ``C z_k + D u_k``.
+
+        Raises
+        ------
+        InputError
+            Wrong shape or non-finite ``u_k`` (the state is left untouched), or a bad ``out``.
+        """
+        if type(u_k) is not np.ndarray:
+            u_k = np.asarray(u_k, dtype=np.float64)
+        if u_k.shape != self._u_shape or u_k.dtype.kind == "c":
+            raise InputError(f"u_k must be real with shape (n_u={self._n_u},), "
+                             f"got shape {u_k.shape} dtype {u_k.dtype}")
+        u = self._u
+        u[:] = u_k
+        if not math.isfinite(u.dot(u)):      # nan/inf (or |u| > 1e154) in one BLAS call
+            bad = np.flatnonzero(~np.isfinite(u))
+            u[:] = 0.0
+            raise InputError(f"u_k must be finite, got {u_k[bad[:5]] if bad.size else 'overflow'} "
+                             f"at inputs {bad[:5]} (step {self._steps})")
+        if out is None:
+            out = np.empty(self._n_y)
+        elif not (isinstance(out, np.ndarray) and out.shape == (self._n_y,)
+                  and out.dtype == np.float64 and out.flags.c_contiguous):
+            raise InputError(f"out must be a C-contiguous float64 array of shape ({self._n_y},)")
+        np.dot(self._output_matrix, self._w, out=out)
+        np.dot(self._gamma, u, out=self._modal_input)
+        np.multiply(self._z_pairs, self._phi_pairs, out=self._z_pairs)
+        np.multiply(self._z_real, self._phi_real, out=self._z_real)
+        np.add(self._z, self._modal_input, out=self._z)
+        self._steps += 1
+        return out
