@@ -973,7 +973,20 @@ def section_convergence(ctx: Context) -> Section:
                    summary=summary, data={"cases": results, "seed_phugoid": seed})
 
 
-SECTIONS = [section_trim, section_phugoid, section_convergence]
+def section_gust(ctx: Context) -> Section:
+    """Frequency-domain gust response: Table 2, Figs. 2-5 and the sensitivity study (tools/validation_gust.py)."""
+    from validation_gust import gust_section
+
+    lines, data = [], {}
+    gust_section(lines, data, FIGURES)
+    text = "\n".join(lines)
+    if text.startswith("## "):  # the section heading is rendered by the assembler
+        text = text.split("\n", 1)[1]
+    return Section(key="gust", title="Gust response in the frequency domain (Table 2, Figs. 2-5)",
+                   body=text.strip(), summary=data.get("summary", []), data=data)
+
+
+SECTIONS = [section_trim, section_phugoid, section_convergence, section_gust]
 
 
 # --------------------------------------------------------------------------------------------

@@ -24,6 +24,7 @@ diagonal scaling and one small product, instead of a dense complex solve.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 import time
@@ -107,8 +108,15 @@ class ModalResponse:
     def transfer(self, omega_radps):
         """[output unit per N/m] responses to unit strip loads, shape (n_w, n_outputs, n_strips)."""
         w = np.atleast_1d(np.asarray(omega_radps, dtype=float))
-        d = 1.0 / (1j * w[:, None] - self.eigenvalues[None, :])
-        return (self.CV[None, :, :] * d[:, None, :]) @ self.WG + self.D0[None]
+        d = 1.0 / (1j * w[:, None] - self.eigenvalues[None, :])              # (n_w, n_modes)
+        (n_y, n_m), n_s = self.CV.shape, self.WG.shape[1]
+        # one GEMM over every frequency (n_w small products are ~10x slower), scaling the smaller side
+        if n_y <= n_s:
+            H = ((d[:, None, :] * self.CV[None]).reshape(w.size * n_y, n_m) @ self.WG).reshape(w.size, n_y, n_s)
+        else:
+            Q = (d[:, :, None] * self.WG[None]).transpose(1, 0, 2).reshape(n_m, w.size * n_s)
+            H = (self.CV @ Q).reshape(n_y, w.size, n_s).transpose(1, 0, 2)
+        return H + self.D0[None]
 
 
 #: [rad/s] modes faster than this enter quasi-statically (their share of D0): at the top of the band
@@ -176,7 +184,9 @@ def frequency_grid(eigenvalues, length_scale_m, airspeed_mps, n_base=700, refine
     corner = airspeed_mps / (1.339 * length_scale_m)
     pieces.append(np.geomspace(corner / 30, corner * 30, 150 * refine))
     for lam in eigenvalues:
-        wd, sig = abs(lam.imag), abs(lam.real)
+        if lam.imag <= 0:  # one piece per conjugate pair (their computed |imag| differ in the last bits)
+            continue
+        wd, sig = lam.imag, abs(lam.real)
         if OMEGA_MIN_RADPS < wd < OMEGA_MAX_RADPS and sig < 0.3 * wd:
             half = max(sig, 1e-6)
             pieces.append(wd + half * np.linspace(-8, 8, 33 * refine))
@@ -239,14 +249,18 @@ def _psds(resp: ModalResponse, lin, omega, cases, projection, chunk=128):
     geo = strip_geometry(lin)
     p = geo.projection(projection)
     U = lin.model.aircraft.flight.airspeed_m_per_s
+    # the per-strip projection is a constant input scaling; the Sears factor H_fg(omega) is common
+    # to every strip, so it enters each PSD as the scalar |H_fg|^2 (physics note 6.2)
+    resp = dataclasses.replace(resp, WG=resp.WG * p[None, :], D0=resp.D0 * p[None, :])
     out = [np.empty((omega.size, resp.CV.shape[0])) for _ in cases]
     for k in range(0, omega.size, chunk):
         w = omega[k:k + chunk]
-        X = resp.transfer(w) * (gust_load_transfer(w, lin)[:, None, None] * p[None, None, :])
+        X = resp.transfer(w)
+        hfg2 = np.abs(gust_load_transfer(w, lin)) ** 2
         absX2 = None
         for case, o in zip(cases, out):
             spec = case.spec
-            phi = von_karman_psd(w, case.sigma_mps, case.length_scale_m, U)[:, None]
+            phi = (von_karman_psd(w, case.sigma_mps, case.length_scale_m, U) * hfg2)[:, None]
             if spec.model is GustModel.UNIFORM:
                 o[k:k + chunk] = np.abs(X.sum(axis=2)) ** 2 * phi
             elif spec.model is GustModel.DISCRETE:
@@ -256,7 +270,10 @@ def _psds(resp: ModalResponse, lin, omega, cases, projection, chunk=128):
                 o[k:k + chunk] = np.abs(X[:, :, spec.strip - 1]) ** 2 * phi
             else:
                 Phi = cross_spectral_matrix(w, geo.y_m, case.sigma_mps, case.length_scale_m, U, spec)
-                o[k:k + chunk] = np.einsum("wys,wys->wy", X @ Phi, X.conj()).real
+                Phi = Phi * hfg2[:, None, None]
+                # Phi is real symmetric: diag(X Phi X^H) = diag(Xr Phi Xr^T) + diag(Xi Phi Xi^T)
+                o[k:k + chunk] = (np.einsum("wys,wys->wy", X.real @ Phi, X.real)
+                                  + np.einsum("wys,wys->wy", X.imag @ Phi, X.imag))
     return out
 
 
