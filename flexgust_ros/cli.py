@@ -1,6 +1,6 @@
 """``flexgust``: command line of flexgust_ros.
 
-Subcommands: ``trim``, ``modes``, ``stability`` and ``demo``.  Each prints a readable report, or
+Subcommands: ``trim``, ``modes``, ``stability``, ``rms``, ``simulate`` and ``demo``.  Each prints a readable report, or
 with ``--json`` one JSON document whose keys carry their units.  Exit status 0 on success, 2 on bad
 input (one line on stderr naming the problem, no traceback).
 """
@@ -45,6 +45,27 @@ def build_parser():
     _common(p)
     p.add_argument("--center-pod-lb", required=True, metavar="START:STOP:STEP",
                    help="sweep of the centre pod weight [lb], STOP included")
+    text = "RMS gust response: the paper's Table 2, spanwise RMS (Fig. 4), PSD files and figures"
+    p = sub.add_parser("rms", help=text, description=text)
+    _common(p)
+    p.add_argument("--center-pod-lb", type=float, metavar="W", help="centre pod weight incl. payload [lb]")
+    p.add_argument("--length-scale-ft", type=float, metavar="L",
+                   help="turbulence length scale [ft] (default: Table 2's 2500 and 500; one case: 2500)")
+    p.add_argument("--sigma-fps", type=float, default=1.0, metavar="S", help="gust RMS [ft/s] (default 1)")
+    p.add_argument("--gust-model", metavar="MODEL",
+                   help="non_uniform, uniform, discrete or strip:N (default: the whole Table 2)")
+    p.add_argument("--output", default="midspan_bending_moment", metavar="NAME",
+                   help="output, e.g. M2@16r, F3@10l, vz@31 or an alias (default midspan_bending_moment)")
+    p.add_argument("--projection", choices=("normal", "vertical"), default="normal",
+                   help="unit gust normal to each strip (the paper) or a vertical gust projected (default normal)")
+    p.add_argument("--spanwise", action="store_true", help="also RMS of M2, F3, M1 and vz along the span")
+    p.add_argument("--psd", metavar="FILE", help="write the PSDs to an .npz file")
+    p.add_argument("--png", metavar="DIR", help="write figures (PNG) into DIR")
+    text = "time-domain gust encounter: loads, motion and RMS against the frequency domain; .npz and .rrd"
+    p = sub.add_parser("simulate", help=text, description=text)
+    _common(p)
+    from .simulate_cli import add_arguments as _simulate_arguments
+    _simulate_arguments(p)
     p = sub.add_parser("demo", help="trim, modes and stability report of the paper's aircraft")
     _common(p)
     return parser
@@ -243,7 +264,20 @@ def cmd_demo(args):
     return None
 
 
-COMMANDS = {"trim": cmd_trim, "modes": cmd_modes, "stability": cmd_stability, "demo": cmd_demo}
+def cmd_rms(args):
+    from .analysis.rms_cli import run
+
+    return run(args, lambda: _aircraft(args, args.center_pod_lb))
+
+
+def cmd_simulate(args):
+    from .simulate_cli import run
+
+    return run(args, lambda: _aircraft(args, args.center_pod_lb))
+
+
+COMMANDS = {"trim": cmd_trim, "modes": cmd_modes, "stability": cmd_stability, "rms": cmd_rms,
+            "simulate": cmd_simulate, "demo": cmd_demo}
 
 
 def main(argv=None):

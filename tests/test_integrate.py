@@ -22,15 +22,15 @@ import pytest
 import scipy.linalg as sla
 from scipy.signal import dlsim
 
-from flexgust_ros.analysis import integrate
 from flexgust_ros.analysis.integrate import (
     DiscreteModalSystem, ModalDecompositionError, ModalSystem, SimulationResult, Stepper,
     direct_frequency_response, discretize, modal_decomposition, simulate, state_from_modal)
 from flexgust_ros.errors import InputError
 
 # Tolerances. The B⁻¹A route has an eigenvalue error of about eps kappa |lambda|/|lambda_min|
-# (module docstring); the test systems span |lambda| over ~3 decades with kappa ~ 10-100, so
-# modal quantities carry ~1e-12 relative error: every tolerance below leaves >= 100x margin.
+# (module docstring). Most test systems span |lambda| over 2-3 decades (kappa ~ 10-100) and
+# show errors of 1e-15..1e-13; the near-zero-eigenvalue system spans 5 decades and shows the
+# largest ones (eigenvalues 2e-11, response 6e-12). Every tolerance keeps >= 10x margin.
 FRF_RTOL = 1e-8            # modal vs dense-solve frequency response (brief's requirement)
 ZOH_RTOL = 1e-10           # modal ZOH vs expm on the explicit ODE: both exact, rounding only
 DLSIM_RTOL = 1e-10         # same discrete system, different operation order (few ulp / step)
@@ -175,37 +175,29 @@ SHAPES = {
 }
 
 
-@pytest.fixture(params=["serial", "threaded"])
-def scan_threads(request, monkeypatch):
-    """Run the modal scan in the calling thread, or force the threaded split even when small."""
-    if request.param == "threaded":
-        monkeypatch.setattr(integrate, "_SCAN_WORKERS", 2)
-        monkeypatch.setattr(integrate, "_THREADED_SCAN_MIN_WORK", 0)
-    else:
-        monkeypatch.setattr(integrate, "_SCAN_WORKERS", 1)
-    return request.param
-
-
 @pytest.mark.parametrize("shape", sorted(SHAPES))
-@pytest.mark.parametrize("chunk_steps", [64, 256, 100_000])
+@pytest.mark.parametrize("chunk_steps, scan_threads", [(64, 1), (256, 2), (100_000, 1),
+                                                       (100_000, 3)])
 def test_simulate_matches_dlsim(shape, chunk_steps, scan_threads):
     """Batch simulate equals scipy.signal.dlsim on the dense real (Phi, Gamma, C, D).
 
     1000 steps is not a multiple of the scan block, so the padded last chunk is exercised;
-    small ``chunk_steps`` exercise the carry between chunks; both scan threadings are run.
+    small ``chunk_steps`` exercise the carry between chunks; ``scan_threads > 1`` the split
+    scan (3 threads: more parts than some mode kinds have modes).
     """
     system = make_descriptor(2, n_algebraic=12, **SHAPES[shape])
     discrete = discretize(modal_decomposition(*descriptor_matrices(system)), 0.02)
     rng = np.random.default_rng(3)
     u = rng.standard_normal((1000, 3))
     z0 = rng.standard_normal(discrete.n_states)
-    result = simulate(discrete, u, z0, chunk_steps=chunk_steps)
+    result = simulate(discrete, u, z0, chunk_steps=chunk_steps, scan_threads=scan_threads)
     _, y_ref, z_ref = dlsim((discrete.Phi, discrete.Gamma, discrete.C, discrete.D,
                              discrete.dt_s), u, x0=z0)
     z_final_ref = discrete.Phi @ z_ref[-1] + discrete.Gamma @ u[-1]
     assert relative_error(result.y, y_ref) <= DLSIM_RTOL
     assert relative_error(result.z_final, z_final_ref) <= DLSIM_RTOL
-    subset = simulate(discrete, u, z0, outputs=[2, 0], chunk_steps=chunk_steps)
+    subset = simulate(discrete, u, z0, outputs=[2, 0], chunk_steps=chunk_steps,
+                      scan_threads=scan_threads)
     np.testing.assert_array_equal(subset.outputs, [2, 0])
     assert relative_error(subset.y, y_ref[:, [2, 0]]) <= DLSIM_RTOL
 
@@ -283,7 +275,8 @@ def test_near_zero_and_unstable_descriptor_modes_match_expm():
                              n_algebraic=15)
     modal = modal_decomposition(*descriptor_matrices(system))
     found = np.sort_complex(modal.eigenvalues_radps)
-    assert np.abs(found - np.sort_complex(system.eigenvalues)).max() <= EIGENVALUE_RTOL
+    expected = np.sort_complex(system.eigenvalues)
+    assert np.abs(found - expected).max() <= EIGENVALUE_RTOL * np.abs(expected).max()
     u = np.ones((1000, 3))
     y_ref, _ = explicit_zoh_response(system, u, 0.01)
     assert relative_error(simulate(discretize(modal, 0.01), u).y, y_ref) <= ZOH_RTOL
@@ -377,16 +370,18 @@ def test_residualisation_keeps_dc_gain_and_bounds_the_error():
 # 3. Determinism
 # ---------------------------------------------------------------------------------------------
 
-def test_repeated_runs_are_bitwise_identical(mixed, scan_threads):
+def test_repeated_runs_are_bitwise_identical(mixed):
     """Same inputs -> bitwise equal outputs, batch and per step."""
     _, modal = mixed
     discrete = discretize(modal, 0.05)
     rng = np.random.default_rng(9)
     u = rng.standard_normal((3000, 3))
     z0 = rng.standard_normal(discrete.n_states)
-    first, second = simulate(discrete, u, z0), simulate(discrete, u.copy(), z0.copy())
-    assert np.array_equal(first.y, second.y)
-    assert np.array_equal(first.z_final, second.z_final)
+    for threads in (1, 2):
+        first = simulate(discrete, u, z0, scan_threads=threads)
+        second = simulate(discrete, u.copy(), z0.copy(), scan_threads=threads)
+        assert np.array_equal(first.y, second.y)
+        assert np.array_equal(first.z_final, second.z_final)
     steppers = Stepper(discrete, z0), Stepper(discrete, z0.copy())
     y_a = np.array([steppers[0].step(u_k) for u_k in u])
     y_b = np.array([steppers[1].step(u_k.copy()) for u_k in u])
@@ -439,6 +434,8 @@ def test_simulate_rejects_non_finite_input_and_bad_state(mixed):
         simulate(discrete, np.zeros((10, 3)), np.zeros(13))
     with pytest.raises(InputError, match="outputs indices"):
         simulate(discrete, np.zeros((10, 3)), outputs=[4])
+    with pytest.raises(InputError, match="scan_threads must be a positive integer, got 0"):
+        simulate(discrete, np.zeros((10, 3)), scan_threads=0)
 
 
 def test_stepper_rejects_bad_input_and_keeps_state(mixed):

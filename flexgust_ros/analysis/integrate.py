@@ -71,10 +71,10 @@ References
 from __future__ import annotations
 
 import math
-import os
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Optional
 
 import numpy as np
@@ -127,12 +127,6 @@ DEFAULT_CHUNK_STEPS = 8192
 
 _SCAN_BLOCK_STEPS = 64
 """[-] Steps per scan block (about sqrt of a chunk): bounds the Python loop to ~2*64 passes."""
-
-_SCAN_WORKERS = min(2, os.cpu_count() or 1)
-"""[-] Threads running the modal scan of :func:`simulate` (the target machine has 2 cores)."""
-
-_THREADED_SCAN_MIN_WORK = 1_000_000
-"""[-] ``n_z n_steps`` below which the scan runs in the calling thread (thread start-up wins)."""
 
 _FREQUENCY_CHUNK = 16
 """[-] Frequencies evaluated per batched product in :meth:`ModalSystem.frequency_response`."""
@@ -903,13 +897,8 @@ def _scan_blocks(u_blocks, z_blocks, phi, phi_block, z_start):
     return starts[-1]
 
 
-def _split(n_items, n_parts):
-    """``n_parts`` contiguous slices covering ``range(n_items)`` as evenly as possible."""
-    edges = np.linspace(0, n_items, n_parts + 1).round().astype(int)
-    return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
-
-
-def simulate(system, u, z0=None, *, outputs=None, chunk_steps=DEFAULT_CHUNK_STEPS):
+def simulate(system, u, z0=None, *, outputs=None, chunk_steps=DEFAULT_CHUNK_STEPS,
+             scan_threads=1):
     """Batch ZOH propagation of a discrete modal system.
 
     ``z_{k+1} = Phi z_k + Gamma u_k`` and ``y_k = C z_k + D u_k`` for ``k = 0 .. n_steps-1``:
@@ -923,14 +912,19 @@ def simulate(system, u, z0=None, *, outputs=None, chunk_steps=DEFAULT_CHUNK_STEP
         Y = [Z, u_chunk] @ [C, D].T                     one BLAS GEMM, written into the result
 
     The scan (:func:`_scan_blocks`) runs on the complex view of the pair columns and the real
-    view of the real columns, vectorised over all modes and blocks: ``~2 sqrt(chunk)`` numpy
-    calls per chunk, none per step. The modes are split into ``_SCAN_WORKERS`` groups run in
-    threads (numpy releases the GIL inside its loops), so the scan uses every core as the GEMMs
-    do. The scan was measured against ``scipy.signal.lfilter`` per mode (same cost for the
-    recursion alone, but lfilter needs contiguous complex per-mode series, i.e. packing copies
-    and a transposed layout) and chosen because it reads and writes the GEMM operands in place.
-    Results are bitwise reproducible run to run on a given machine (fixed operation order,
-    fixed mode split; BLAS with a fixed thread count).
+    view of the real columns, vectorised over all modes and blocks: ``2 (2 L_b + n_blocks)``
+    numpy calls per chunk and mode kind (~500 for 8192 steps), none per step. Measured
+    alternatives (bench/bench_integrate.py):
+    ``scipy.signal.lfilter`` per mode costs 2-3x more, packing included (it needs contiguous
+    complex per-mode series, i.e. copies and a transposed layout). Splitting the scan over
+    ``scan_threads`` threads (numpy releases the GIL in its loops) pays only when BLAS itself
+    runs single-threaded, e.g. under ``flexgust_ros.simulation.blas_threads(1)`` on a shared
+    machine (measured: -10% for a whole run); with multi-threaded BLAS the OpenBLAS workers
+    still hold the cores between GEMMs and it costs ~+30%, hence the default of 1. Results are
+    bitwise reproducible run to run on a given machine for given ``chunk_steps`` and
+    ``scan_threads`` (fixed operation order; BLAS with a fixed thread count); different
+    ``scan_threads`` were also bitwise equal here, which numpy's elementwise loops make likely
+    but do not promise.
 
     Parameters
     ----------
@@ -945,6 +939,8 @@ def simulate(system, u, z0=None, *, outputs=None, chunk_steps=DEFAULT_CHUNK_STEP
     chunk_steps : int
         Steps per chunk (rounded up to a multiple of the scan block); work memory
         ``~ chunk_steps (2 n_z + n_u) 8`` bytes besides the result.
+    scan_threads : int
+        Threads sharing the modal scan (default 1; 2 helps when BLAS runs one thread).
 
     Returns
     -------
@@ -953,7 +949,8 @@ def simulate(system, u, z0=None, *, outputs=None, chunk_steps=DEFAULT_CHUNK_STEP
     Raises
     ------
     InputError
-        Wrong ``u``/``z0`` shape, non-finite values, bad ``outputs`` or ``chunk_steps``.
+        Wrong ``u``/``z0`` shape, non-finite values, bad ``outputs``, ``chunk_steps`` or
+        ``scan_threads``.
     """
     if not isinstance(system, DiscreteModalSystem):
         raise InputError(f"system must be a DiscreteModalSystem, got {type(system).__name__}")
@@ -973,6 +970,10 @@ def simulate(system, u, z0=None, *, outputs=None, chunk_steps=DEFAULT_CHUNK_STEP
     if isinstance(chunk_steps, bool) or not isinstance(chunk_steps, (int, np.integer)) \
             or chunk_steps < 1:
         raise InputError(f"chunk_steps must be a positive integer, got {chunk_steps!r}")
+    if isinstance(scan_threads, bool) or not isinstance(scan_threads, (int, np.integer)) \
+            or scan_threads < 1:
+        raise InputError(f"scan_threads must be a positive integer, got {scan_threads!r}")
+    scan_threads = int(scan_threads)
     n_steps = u.shape[0]
     block = _SCAN_BLOCK_STEPS
     chunk = -(-min(int(chunk_steps), max(n_steps, 1)) // block) * block
@@ -994,14 +995,13 @@ def simulate(system, u, z0=None, *, outputs=None, chunk_steps=DEFAULT_CHUNK_STEP
     phi_pairs, phi_real = system.phi_pairs, system.phi_real
     pair_block, real_block = phi_pairs ** block, phi_real ** block
 
-    # One task per (mode kind, group); a group is a contiguous range of modes.
-    workers = _SCAN_WORKERS if n_z * n_steps >= _THREADED_SCAN_MIN_WORK else 1
-    groups = [(kind, part) for kind, n in (("pairs", n_p), ("real", n_r))
-              for part in _split(n, workers) if part.stop > part.start]
+    # Each scan thread takes a contiguous range of the pairs and one of the real modes.
+    parts = list(zip(_split(n_p, scan_threads), _split(n_r, scan_threads)))
+    pool = ThreadPoolExecutor(max_workers=scan_threads) if scan_threads > 1 else None
 
     y = np.empty((n_steps, rows.size))
-    z_next = np.empty(n_z)
-    with ThreadPoolExecutor(max_workers=workers) as pool:
+    z_end = np.empty(n_z)
+    try:
         for k0 in range(0, n_steps, chunk):
             n_k = min(chunk, n_steps - k0)
             n_blocks = -(-n_k // block)
@@ -1009,30 +1009,53 @@ def simulate(system, u, z0=None, *, outputs=None, chunk_steps=DEFAULT_CHUNK_STEP
             work[:n_k, u_slot] = u[k0:k0 + n_k]
             work[n_k:n_k_padded, u_slot] = 0.0   # padded steps: zero input, never output
             np.matmul(work[:n_k_padded, u_slot], gamma_t, out=modal_input[:n_k_padded])
-            shape_p, shape_r = (n_blocks, block, n_p), (n_blocks, block, n_r)
-            views = {
-                "pairs": (modal_input[:n_k_padded, :2 * n_p].view(np.complex128)
-                          .reshape(shape_p, copy=False),
-                          work[:n_k_padded, :2 * n_p].view(np.complex128)
-                          .reshape(shape_p, copy=False),
-                          phi_pairs, pair_block, z[:2 * n_p].view(np.complex128),
-                          z_next[:2 * n_p].view(np.complex128)),
-                "real": (modal_input[:n_k_padded, 2 * n_p:n_z].reshape(shape_r, copy=False),
-                         work[:n_k_padded, 2 * n_p:n_z].reshape(shape_r, copy=False),
-                         phi_real, real_block, z[2 * n_p:], z_next[2 * n_p:]),
-            }
-
-            def scan(task, views=views):
-                kind, part = task
-                u_v, z_v, phi, phi_b, start, end = views[kind]
-                end[part] = _scan_blocks(u_v[..., part], z_v[..., part], phi[part],
-                                         phi_b[part], start[part])
-
-            for _ in pool.map(scan, groups):
-                pass
-            z, z_next = (z_next, z) if n_k == n_k_padded else (work[n_k, :n_z].copy(), z)
+            pair_shape, real_shape = (n_blocks, block, n_p), (n_blocks, block, n_r)
+            pair_views = real_views = None
+            if n_p:
+                pair_views = (
+                    modal_input[:n_k_padded, :2 * n_p].view(np.complex128)
+                    .reshape(pair_shape, copy=False),
+                    work[:n_k_padded, :2 * n_p].view(np.complex128)
+                    .reshape(pair_shape, copy=False),
+                    phi_pairs, pair_block, z[:2 * n_p].view(np.complex128),
+                    z_end[:2 * n_p].view(np.complex128))
+            if n_r:
+                real_views = (
+                    modal_input[:n_k_padded, 2 * n_p:n_z].reshape(real_shape, copy=False),
+                    work[:n_k_padded, 2 * n_p:n_z].reshape(real_shape, copy=False),
+                    phi_real, real_block, z[2 * n_p:], z_end[2 * n_p:])
+            scan = partial(_scan_parts, pair_views, real_views)
+            if pool is None:
+                scan(parts[0])
+            else:
+                for _ in pool.map(scan, parts):
+                    pass
+            # The state after the chunk: the carry, or the row after the last step if padded.
+            z[:] = z_end if n_k == n_k_padded else work[n_k, :n_z]
             np.matmul(work[:n_k], output_t, out=y[k0:k0 + n_k])
+    finally:
+        if pool is not None:
+            pool.shutdown()
     return SimulationResult(t_s=np.arange(n_steps) * system.dt_s, y=y, z_final=z, outputs=rows)
+
+
+def _split(n_items, n_parts):
+    """``n_parts`` contiguous slices covering ``range(n_items)`` as evenly as possible."""
+    edges = np.linspace(0, n_items, n_parts + 1).round().astype(int)
+    return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+
+
+def _scan_parts(pair_views, real_views, part):
+    """Run :func:`_scan_blocks` on a range of the pairs and a range of the real modes.
+
+    ``*_views = (U blocks, Z blocks, phi, phi**L_b, start state, end state)`` (or None);
+    ``part = (pair slice, real slice)``. Writes the end states of those modes.
+    """
+    for views, modes in ((pair_views, part[0]), (real_views, part[1])):
+        if views is not None and modes.stop > modes.start:
+            u_v, z_v, phi, phi_block, start, end = views
+            end[modes] = _scan_blocks(u_v[..., modes], z_v[..., modes], phi[modes],
+                                      phi_block[modes], start[modes])
 
 
 def _initial_state(z0, n_z):

@@ -1,0 +1,272 @@
+"""Benchmark of flexgust_ros.simulation (issue 4): batch, per step, per step with rerun, memory.
+
+Case: the paper's aircraft (250 lb centre pod), non-uniform Houbolt-Sen turbulence, sigma = 1 ft/s,
+L = 2500 ft, dt = 0.01 s.  Measured in this process (medians of repeated runs; the 1-min load
+average is recorded before and after, since the machine is shared):
+
+* **batch**: one hour of simulated flight (360 000 steps), every output kept (loads M1 M2 M3 F3
+  at 60 node sides, 9 rigid-body values, vz at 31 nodes, gust, flaps, attitude, position)
+  -> real-time factor (target >= 1000).  Run with one OpenBLAS thread (``blas_threads(1)``, what
+  ``flexgust simulate`` uses) and with the default thread count.
+* **dlsim**: ``scipy.signal.dlsim`` on the same discrete system (dense Phi, Gamma, C, D, the same
+  280 output rows).  dlsim is a Python loop per step, so it is timed on the first
+  ``DLSIM_STEPS`` steps and scaled linearly to one hour (stated in the results); its outputs are
+  compared with the batch on that slice.  Speed-up target >= 10x.
+* **per step**: ``GustSimulation.step()`` in a loop, and with the snapshot's loads read every
+  step -> us/step and real-time factor (targets <= 50 us, >= 200x).
+* **per step with rerun**: ``RerunSink.log_snapshot`` every step to an .rrd file, 3-D at 50 Hz,
+  spanwise at 10 Hz, flushed every 2 s of simulated time (the default) and every 1 s
+  (target >= 200x real time).
+* **memory**: in a fresh subprocess, peak RSS after set-up, after 1 h and after 4 h of batch
+  simulation in chunks without keeping the outputs (target: no growth), and the peak of a 1 h
+  run keeping every output (target < 2 GB).
+
+Writes ``bench/results_simulation.json``.  Run: ``.venv/bin/python bench/bench_simulation.py``
+(about 5 minutes on a loaded 2-core machine).  Not a test.
+"""
+
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from scipy.signal import dlsim  # noqa: E402
+
+from flexgust_ros.analysis.linearize import linearize  # noqa: E402
+from flexgust_ros.analysis.modes import modal_analysis  # noqa: E402
+from flexgust_ros.analysis.trim import solve_trim  # noqa: E402
+from flexgust_ros.config import load_aircraft  # noqa: E402
+from flexgust_ros.simulation import GustSimulation, blas_threads  # noqa: E402
+
+DT_S = 0.01
+HOUR_STEPS = int(3600 / DT_S)
+BATCH_REPEATS = 3
+DLSIM_STEPS = 10_000
+STEP_N = 20_000
+STEP_REPEATS = 5
+RERUN_STEPS = 20_000
+RERUN_REPEATS = 3
+TARGETS = {"batch_real_time_factor": 1000.0, "speedup_vs_dlsim": 10.0, "per_step_us": 50.0,
+           "per_step_real_time_factor": 200.0, "per_step_rerun_real_time_factor": 200.0, "peak_rss_gb": 2.0}
+OUT = ROOT / "bench" / "results_simulation.json"
+
+
+def load():
+    return os.getloadavg()[0]
+
+
+def timed(fn, repeats):
+    wall, cpu = [], []
+    for _ in range(repeats):
+        t0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return wall, cpu
+
+
+def bench_batch(sim):
+    out = {"simulated_s": HOUR_STEPS * DT_S, "steps": HOUR_STEPS}
+    for label, threads in (("one_blas_thread", 1), ("default_blas_threads", None)):
+        def run():
+            sim.reset()
+            rec = sim.run(HOUR_STEPS)
+            out["record_bytes"] = int(sum(getattr(rec, k).nbytes for k in (
+                "t_s", "loads", "rigid", "attitude_rad", "position_m", "gust_mps", "controls_rad", "vz_mps")))
+        if threads:
+            with blas_threads(threads):
+                wall, cpu = timed(run, BATCH_REPEATS)
+        else:
+            wall, cpu = timed(run, 1)
+        out[label] = {"wall_s": wall, "cpu_s": cpu, "median_wall_s": statistics.median(wall),
+                      "real_time_factor": 3600.0 / statistics.median(wall),
+                      "real_time_factor_cpu": 3600.0 / statistics.median(cpu)}
+    return out
+
+
+def bench_dlsim(sim, batch_s_per_hour):
+    d = sim.discrete
+    rows = np.concatenate([sim._load_rows, np.arange(sim._osl["rigid"].start, sim._osl["vz"].stop)])
+    all_rows = np.arange(sim._osl["vz"].stop)
+    sim.reset()
+    u = np.zeros((DLSIM_STEPS, d.n_inputs))
+    u[:, sim.gust_system.input_slices["gust"]] = sim.stream.next(DLSIM_STEPS)
+    system = (d.Phi, d.Gamma, d.C[all_rows], d.D[all_rows], d.dt_s)
+    with blas_threads(1):
+        t0 = time.perf_counter()
+        _, y_dlsim, _ = dlsim(system, u)
+        dl = time.perf_counter() - t0
+        from flexgust_ros.analysis import integrate
+
+        y = integrate.simulate(d, u, outputs=all_rows).y
+    per_hour = dl * HOUR_STEPS / DLSIM_STEPS
+    return {"steps_timed": DLSIM_STEPS, "wall_s": dl, "scaled_to_one_hour_s": per_hour,
+            "note": f"dlsim timed on {DLSIM_STEPS} steps and scaled linearly to {HOUR_STEPS}; one BLAS thread; "
+                    f"same discrete system (dense Phi {d.n_states}x{d.n_states}) and all {all_rows.size} output rows",
+            "n_output_rows_dlsim": int(all_rows.size), "n_output_rows_batch": int(rows.size),
+            "max_relative_difference": float(np.abs(y_dlsim - y).max() / np.abs(y).max()),
+            "speedup": per_hour / batch_s_per_hour}
+
+
+def bench_step(sim):
+    out = {}
+    for label, read_loads in (("step", False), ("step_reading_loads", True)):
+        sim.reset()
+
+        def run():
+            step = sim.step
+            if read_loads:
+                for _ in range(STEP_N):
+                    step().loads
+            else:
+                for _ in range(STEP_N):
+                    step()
+        for _ in range(2000):
+            sim.step()
+        with blas_threads(1):
+            wall, cpu = timed(run, STEP_REPEATS)
+        us = [w / STEP_N * 1e6 for w in wall]
+        us_cpu = [c / STEP_N * 1e6 for c in cpu]
+        out[label] = {"us_per_step": us, "median_us_per_step": statistics.median(us),
+                      "real_time_factor": DT_S * 1e6 / statistics.median(us),
+                      "cpu_us_per_step": us_cpu, "median_cpu_us_per_step": statistics.median(us_cpu)}
+    return out
+
+
+def bench_rerun(sim):
+    from flexgust_ros.recording.rerun_sink import RerunSink, open_recording
+
+    out = {}
+    for label, flush_s in (("flush_every_2_s", 2.0), ("flush_every_1_s", 1.0)):
+        walls, cpus = [], []
+        sizes = []
+        for _ in range(RERUN_REPEATS):
+            with tempfile.TemporaryDirectory() as d:
+                path = Path(d) / "bench.rrd"
+                sim.reset()
+                with blas_threads(1):
+                    rec = open_recording(path)
+                    sink = RerunSink.for_simulation(rec, sim, rate_hz=50.0, spanwise_rate_hz=10.0, flush_every_s=flush_s)
+                    t0, c0 = time.perf_counter(), time.process_time()
+                    for _ in range(RERUN_STEPS):
+                        sink.log_snapshot(sim.step())
+                    sink.close()
+                    rec.disconnect()
+                    walls.append(time.perf_counter() - t0)
+                    cpus.append(time.process_time() - c0)
+                sizes.append(path.stat().st_size)
+        us = [w / RERUN_STEPS * 1e6 for w in walls]
+        out[label] = {"steps": RERUN_STEPS, "rate_hz_3d": 50.0, "rate_hz_spanwise": 10.0, "us_per_step": us,
+                      "median_us_per_step": statistics.median(us),
+                      "median_cpu_us_per_step_all_threads": statistics.median(cpus) / RERUN_STEPS * 1e6,
+                      "real_time_factor": DT_S * 1e6 / statistics.median(us), "rrd_bytes": sizes[-1]}
+    return out
+
+
+MEMORY_SCRIPT = textwrap.dedent('''
+    import json, resource, sys, time
+    import psutil
+    sys.path.insert(0, sys.argv[1])
+    from flexgust_ros.config import load_aircraft
+    from flexgust_ros.simulation import GustSimulation, blas_threads
+    proc = psutil.Process()
+    def rss(): return proc.memory_info().rss / 2**20
+    def peak(): return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    out = {}
+    sim = GustSimulation(load_aircraft(), dt_s=0.01)
+    out["after_setup"] = {"rss_mb": rss(), "peak_mb": peak()}
+    hour = 360000
+    sums = [0.0]
+    def on_chunk(rec):
+        sums[0] += float((rec.loads[:, 1, 30] - sim.trim_loads[1, 30]) @ (rec.loads[:, 1, 30] - sim.trim_loads[1, 30]))
+    with blas_threads(1):
+        t0 = time.perf_counter()
+        for h in range(1, int(sys.argv[2]) + 1):
+            sim.run(hour, keep=False, on_chunk=on_chunk)
+            out[f"after_{h}_h_streamed"] = {"rss_mb": rss(), "peak_mb": peak(), "wall_s": time.perf_counter() - t0}
+        sim.reset()
+        rec = sim.run(hour)
+        out["after_1_h_kept"] = {"rss_mb": rss(), "peak_mb": peak(), "record_mb": rec.loads.nbytes / 2**20}
+    print(json.dumps(out))
+''')
+
+
+def bench_memory(hours=4):
+    p = subprocess.run([sys.executable, "-c", MEMORY_SCRIPT, str(ROOT), str(hours)], capture_output=True, text=True,
+                       timeout=3600)
+    if p.returncode != 0:
+        return {"error": p.stderr[-2000:]}
+    d = json.loads(p.stdout.strip().splitlines()[-1])
+    streamed = [d[f"after_{h}_h_streamed"]["peak_mb"] for h in range(1, hours + 1)]
+    d["peak_growth_1_h_to_%d_h_mb" % hours] = streamed[-1] - streamed[0]
+    d["peak_rss_gb"] = max(v["peak_mb"] for v in d.values() if isinstance(v, dict)) / 1024
+    return d
+
+
+def main():
+    results = {"benchmark": "bench/bench_simulation.py", "machine": platform.machine(), "cpus": os.cpu_count(),
+               "python": platform.python_version(), "numpy": np.__version__,
+               "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "load_average_1min_start": load(),
+               "case": {"aircraft": "Patil-Taylor 2006, 250 lb centre pod", "gust": "non_uniform",
+                        "sigma_ft_per_s": 1.0, "length_scale_ft": 2500.0, "dt_s": DT_S}, "targets": TARGETS}
+    t_all = time.perf_counter()
+    t0 = time.perf_counter()
+    aircraft = load_aircraft()
+    trim = solve_trim(aircraft)
+    lin = linearize(trim)
+    modes = modal_analysis(lin)
+    t1 = time.perf_counter()
+    sim = GustSimulation(aircraft, dt_s=DT_S, trim=trim, lin=lin, modes=modes)
+    t2 = time.perf_counter()
+    d = sim.discrete
+    results["setup"] = {"trim_linearize_modes_s": t1 - t0, "gust_simulation_s": t2 - t1,
+                        "turbulence_design_s": sim.stream.design.design_time_s, "n_modal_states": d.n_states,
+                        "n_inputs": d.n_inputs, "n_output_rows_batch": int(sim._load_rows.size + 9 + 31),
+                        "n_load_rows_distinct": int(sim._load_rows.size)}
+    print(f"set-up: modes {t1 - t0:.1f} s, simulation {t2 - t1:.1f} s; {d.n_states} states", flush=True)
+    results["batch_one_hour"] = b = bench_batch(sim)
+    print(f"batch 1 h: {b['one_blas_thread']['median_wall_s']:.2f} s ({b['one_blas_thread']['real_time_factor']:.0f}x); "
+          f"default BLAS threads {b['default_blas_threads']['median_wall_s']:.2f} s", flush=True)
+    results["dlsim"] = dl = bench_dlsim(sim, b["one_blas_thread"]["median_wall_s"])
+    print(f"dlsim: {dl['scaled_to_one_hour_s']:.1f} s per hour (scaled), speed-up {dl['speedup']:.1f}x, "
+          f"max rel diff {dl['max_relative_difference']:.1e}", flush=True)
+    results["per_step"] = st = bench_step(sim)
+    print(f"per step: {st['step']['median_us_per_step']:.1f} us ({st['step']['real_time_factor']:.0f}x), "
+          f"reading loads {st['step_reading_loads']['median_us_per_step']:.1f} us", flush=True)
+    results["per_step_rerun"] = rr = bench_rerun(sim)
+    print(f"per step + rerun: {rr['flush_every_2_s']['median_us_per_step']:.1f} us "
+          f"({rr['flush_every_2_s']['real_time_factor']:.0f}x); flush 1 s "
+          f"{rr['flush_every_1_s']['median_us_per_step']:.1f} us", flush=True)
+    del sim
+    results["memory"] = mem = bench_memory()
+    print(f"memory: {json.dumps(mem)}", flush=True)
+    results["load_average_1min_end"] = load()
+    results["total_s"] = time.perf_counter() - t_all
+    results["meets_targets"] = {
+        "batch_real_time_factor": b["one_blas_thread"]["real_time_factor"] >= TARGETS["batch_real_time_factor"],
+        "speedup_vs_dlsim": dl["speedup"] >= TARGETS["speedup_vs_dlsim"],
+        "per_step_us": st["step"]["median_us_per_step"] <= TARGETS["per_step_us"],
+        "per_step_real_time_factor": st["step"]["real_time_factor"] >= TARGETS["per_step_real_time_factor"],
+        "per_step_rerun_real_time_factor":
+            rr["flush_every_2_s"]["real_time_factor"] >= TARGETS["per_step_rerun_real_time_factor"],
+        "peak_rss_gb": mem.get("peak_rss_gb", float("inf")) < TARGETS["peak_rss_gb"],
+    }
+    OUT.write_text(json.dumps(results, indent=1) + "\n")
+    print(f"wrote {OUT.relative_to(ROOT)} in {results['total_s']:.0f} s; load average "
+          f"{results['load_average_1min_start']:.1f} -> {results['load_average_1min_end']:.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

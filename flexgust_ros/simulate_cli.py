@@ -1,0 +1,278 @@
+"""``flexgust simulate``: a time-domain gust encounter from the command line.
+
+The parser lives in :mod:`flexgust_ros.cli`; this module checks every argument (before the
+seconds-long set-up), runs :class:`~flexgust_ros.simulation.GustSimulation` in batch and writes
+the report, the JSON document (``--json``), the arrays (``--npz``) and the rerun recording
+(``--rrd``).
+
+``--json`` (stochastic gust models) compares the time-domain RMS of the perturbation about trim of
+the midspan bending moment, the midspan shear and the tip vertical velocity with the paper's
+frequency-domain prediction for the same settings and modal cutoff
+(:func:`~flexgust_ros.simulation.rms_comparison`): ratio, and the standard error of the
+time-domain RMS for the record length used, Var(sigma_hat^2)/sigma^4 = (2/T) int rho^2 d tau from
+the output PSD.  The first 10 slowest time constants (about 200 s) are left out, or half the
+record if it is shorter than 400 s (then ``transient_included`` is true).
+
+``--npz FILE`` writes :data:`~flexgust_ros.simulation.NPZ_KEYS` (compressed), through a temporary
+file renamed on success; ``--rrd FILE`` likewise.  Both paths are checked before the run.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .config import FT_M, LBF_N
+from .errors import InputError
+
+GUST_MODELS = ("non_uniform", "uniform", "discrete", "one_minus_cosine", "none")
+MAX_DURATION_S = 48 * 3600.0
+#: an --npz record larger than this in memory is refused before the run
+MAX_NPZ_BYTES = 2 * 2**30
+#: outputs compared in --json, with their JSON keys
+COMPARED = (("midspan_bending_moment", "midspan_bending_moment"), ("midspan_shear", "midspan_shear"),
+            ("tip_vertical_velocity", "tip_vz"))
+
+
+def add_arguments(p):
+    """The options of ``simulate`` (besides the common ones of :mod:`flexgust_ros.cli`)."""
+    p.add_argument("--center-pod-lb", type=float, metavar="W", help="centre pod weight incl. payload [lb]")
+    p.add_argument("--duration-s", type=float, default=60.0, metavar="T", help="simulated time [s] (default 60)")
+    p.add_argument("--dt-s", type=float, default=0.01, metavar="DT", help="time step [s], 0 < DT <= 0.1 (default 0.01)")
+    p.add_argument("--gust-model", default="non_uniform", metavar="MODEL",
+                   help=f"{', '.join(GUST_MODELS)} (default non_uniform)")
+    p.add_argument("--length-scale-ft", type=float, default=2500.0, metavar="L",
+                   help="turbulence length scale [ft] (default 2500)")
+    p.add_argument("--sigma-fps", type=float, default=1.0, metavar="S", help="RMS gust velocity [ft/s] (default 1)")
+    p.add_argument("--gust-amplitude-fps", type=float, default=1.0, metavar="A",
+                   help="1-cos gust amplitude [ft/s] (default 1)")
+    p.add_argument("--gust-gradient-ft", type=float, default=30.0, metavar="H",
+                   help="1-cos gust gradient distance [ft] (default 30)")
+    p.add_argument("--gust-start-s", type=float, default=1.0, metavar="T0", help="1-cos gust start [s] (default 1)")
+    p.add_argument("--seed", type=int, default=1, metavar="N", help="turbulence seed (default 1)")
+    p.add_argument("--rrd", metavar="FILE", help="write a rerun recording (.rrd)")
+    p.add_argument("--rrd-rate-hz", type=float, default=50.0, metavar="HZ",
+                   help="3-D frames per simulated second in --rrd (default 50)")
+    p.add_argument("--npz", metavar="FILE", help="write the time histories to a NumPy .npz file")
+
+
+def _finite(v, name, *, positive=False, low=None, high=None, what="a finite value"):
+    if v is None or not math.isfinite(v) or (positive and v <= 0) or (low is not None and v < low) \
+            or (high is not None and v > high):
+        raise InputError(f"{name} {v!r}: expected {what}")
+    return float(v)
+
+
+def _writable_file(text, option):
+    """Refuse a path that cannot be written, by creating (and removing) a file beside it."""
+    path = Path(text)
+    if path.is_dir():
+        raise InputError(f"{option} {text!r} is a directory: expected a file name")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"{option} {text!r}: directory {str(parent)!r} does not exist")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=parent)
+    except OSError as exc:
+        raise InputError(f"{option} {text!r}: cannot write in {str(parent)!r} ({exc.strerror})") from None
+    os.close(fd)
+    os.unlink(probe)
+    if path.exists() and not os.access(path, os.W_OK):
+        raise InputError(f"{option} {text!r}: the existing file is not writable")
+    return path
+
+
+def check_arguments(args):
+    """All argument checks that need no model (fast); returns the derived settings."""
+    from .analysis.turbulence import MIN_STEP_S
+    from .simulation import MAX_STEP_S
+
+    dt = _finite(args.dt_s, "--dt-s", positive=True, high=MAX_STEP_S,
+                 what=f"a time step 0 < dt <= {MAX_STEP_S} s")
+    if dt < MIN_STEP_S:
+        raise InputError(f"--dt-s {dt!r}: expected at least {MIN_STEP_S} s (the turbulence kernel limit)")
+    duration = _finite(args.duration_s, "--duration-s", positive=True, high=MAX_DURATION_S,
+                       what=f"a duration 0 < T <= {MAX_DURATION_S:.0f} s (48 h)")
+    n_steps = int(round(duration / dt))
+    if n_steps < 1:
+        raise InputError(f"--duration-s {duration!r} is shorter than one step of {dt!r} s")
+    if args.gust_model not in GUST_MODELS:
+        raise InputError(f"--gust-model {args.gust_model!r}: expected one of {', '.join(GUST_MODELS)}")
+    sigma = _finite(args.sigma_fps, "--sigma-fps", positive=True, what="a finite RMS gust velocity > 0 ft/s")
+    length = _finite(args.length_scale_ft, "--length-scale-ft", positive=True, what="a finite length scale > 0 ft")
+    amplitude = _finite(args.gust_amplitude_fps, "--gust-amplitude-fps", what="a finite amplitude in ft/s")
+    gradient = _finite(args.gust_gradient_ft, "--gust-gradient-ft", positive=True, what="a finite gradient > 0 ft")
+    start = _finite(args.gust_start_s, "--gust-start-s", low=0.0, what="a finite start time >= 0 s")
+    if args.seed < 0:
+        raise InputError(f"--seed {args.seed!r}: expected an integer >= 0")
+    rate = _finite(args.rrd_rate_hz, "--rrd-rate-hz", positive=True, what="a finite rate > 0 Hz")
+    npz = _writable_file(args.npz, "--npz") if args.npz else None
+    rrd = _writable_file(args.rrd, "--rrd") if args.rrd else None
+    if npz is not None and rrd is not None and npz.resolve() == rrd.resolve():
+        raise InputError(f"--npz and --rrd name the same file {args.npz!r}")
+    if npz is not None:
+        per_step = 8 * (4 * 60 + 9 + 3 + 3 + 30 + 6 + 31 + 3)  # loads, rigid, attitude, position, gust, flaps, vz, t
+        need = n_steps * per_step
+        if need > MAX_NPZ_BYTES:
+            raise InputError(f"--npz of {n_steps} steps would hold about {need / 2**30:.1f} GB in memory (more than "
+                             f"{MAX_NPZ_BYTES / 2**30:.0f} GB): shorten --duration-s or raise --dt-s")
+    if rrd is not None:
+        from .recording.rerun_sink import _rerun
+
+        _rerun()  # refuse a missing rerun-sdk before the run
+    return {"dt_s": dt, "duration_s": duration, "n_steps": n_steps, "sigma_mps": sigma * FT_M,
+            "length_scale_m": length * FT_M, "amplitude_mps": amplitude * FT_M, "gradient_m": gradient * FT_M,
+            "start_s": start, "rrd_rate_hz": rate, "npz": npz, "rrd": rrd}
+
+
+class _Progress:
+    """A one-line progress bar on stderr, only when stderr is a terminal."""
+
+    def __init__(self, total_s, stream=None):
+        self.stream = sys.stderr if stream is None else stream
+        self.enabled = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.total_s = total_s
+        self.t0 = time.perf_counter()
+        self._last = -1.0
+
+    def __call__(self, done, total):
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if now - self._last < 0.2 and done < total:
+            return
+        self._last = now
+        frac = done / total
+        bar = "#" * int(30 * frac)
+        wall = now - self.t0
+        self.stream.write(f"\rsimulate [{bar:<30}] {100 * frac:5.1f} %  t = {frac * self.total_s:9.1f} s  "
+                          f"{frac * self.total_s / max(wall, 1e-9):7.0f}x real time")
+        if done >= total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _temporary_beside(path):
+    from .simulation import _umask_mode
+
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    os.chmod(tmp, _umask_mode())
+    return Path(tmp)
+
+
+def run(args, aircraft_factory):
+    """The ``simulate`` command; returns the JSON document (``--json``) or None."""
+    from .analysis.turbulence import TurbulenceModel
+    from .simulation import (STOCHASTIC_MODELS, GustSimulation, TurbulenceSettings, blas_threads,
+                             rms_comparison)
+
+    opt = check_arguments(args)
+    aircraft = aircraft_factory()
+    model = TurbulenceModel(args.gust_model)
+    settings = TurbulenceSettings(model=model, sigma_mps=opt["sigma_mps"], length_scale_m=opt["length_scale_m"],
+                                  seed=int(args.seed), amplitude_mps=opt["amplitude_mps"],
+                                  gradient_m=opt["gradient_m"], start_s=opt["start_s"])
+    t_setup = time.perf_counter()
+    with blas_threads(1):
+        sim = GustSimulation(aircraft, dt_s=opt["dt_s"], turbulence=settings)
+        setup_s = time.perf_counter() - t_setup
+        n = opt["n_steps"]
+        mid = sim.midspan_node
+        names = [f"M2@{mid}r", f"F3@{mid}r", f"vz@{sim.layout.n_nodes}"]
+        idx = [sim.layout.index(nm) for nm in names]
+        series = np.empty((n, len(names)))
+        peaks = {}
+        sink = rrd_tmp = None
+        stride = 0
+        if opt["rrd"] is not None:
+            from .recording.rerun_sink import RerunSink, open_recording
+
+            rrd_tmp = _temporary_beside(opt["rrd"])
+            rec = open_recording(rrd_tmp, recording_id=f"flexgust-simulate-seed-{int(args.seed)}")
+            sink = RerunSink.for_simulation(rec, sim, rate_hz=opt["rrd_rate_hz"])
+            stride = sink.frame_stride
+        trim = np.concatenate([sim.trim_loads.ravel(), sim.trim_rigid, sim.trim_vz_mps])[idx]
+        done = [0]
+
+        def on_chunk(chunk):
+            a = done[0]
+            b = a + chunk.n_steps
+            for j, nm in enumerate(names):
+                series[a:b, j] = chunk.output(nm)
+            done[0] = b
+            if sink is not None:
+                sink.log_record(chunk)
+
+        progress = _Progress(opt["duration_s"])
+        t_run = time.perf_counter()
+        try:
+            record = sim.run(n, progress=progress, shape_stride=stride, keep=opt["npz"] is not None,
+                             on_chunk=on_chunk)
+            run_s = time.perf_counter() - t_run
+            series -= trim
+            if sink is not None:
+                sink.close()
+                rec.disconnect()
+                os.replace(rrd_tmp, opt["rrd"])
+                rrd_tmp = None
+            if record is not None:
+                record.save_npz(opt["npz"])
+        finally:
+            if rrd_tmp is not None and rrd_tmp.exists():
+                rrd_tmp.unlink()
+        for j, (label, _alias) in enumerate(COMPARED):
+            peaks[label] = float(np.abs(series[:, j]).max())
+        comparison = None
+        if model in STOCHASTIC_MODELS:
+            comparison = rms_comparison(sim, series, names, labels=[c[0] for c in COMPARED])
+    units = {"midspan_bending_moment": ("n_m", "lb_ft", 1.0 / (LBF_N * FT_M)),
+             "midspan_shear": ("n", "lb", 1.0 / LBF_N), "tip_vertical_velocity": ("m_per_s", "ft_per_s", 1.0 / FT_M)}
+    doc = {
+        "settings": {**sim.settings(), "duration_s": opt["duration_s"], "n_steps": n,
+                     "sigma_ft_per_s": opt["sigma_mps"] / FT_M, "length_scale_ft": opt["length_scale_m"] / FT_M,
+                     "center_pod_lb": sim.aircraft.center_pod_mass_kg / 0.45359237},
+        "outputs": {label: nm for (label, _), nm in zip(COMPARED, names)},
+        "run": {"setup_wall_s": setup_s, "run_wall_s": run_s, "real_time_factor": opt["duration_s"] / run_s},
+        "peak_perturbation": {label: {f"value_{si}": v, f"value_{us}": v * f}
+                              for label, v in peaks.items() for si, us, f in [units[label]]},
+        "rms": None if comparison is None else {k: v for k, v in comparison.items() if k != "record"},
+        "statistics_record": None if comparison is None else comparison["record"],
+        "files": {"npz": None if opt["npz"] is None else str(opt["npz"]),
+                  "rrd": None if opt["rrd"] is None else str(opt["rrd"])},
+    }
+    if args.json:
+        return doc
+    _print_report(doc)
+    return None
+
+
+def _print_report(doc):
+    s = doc["settings"]
+    r = doc["run"]
+    print(f"flexgust simulate: {s['model']} gust, {s['duration_s']:g} s at dt = {s['dt_s']:g} s "
+          f"({s['n_steps']} steps), centre pod {s['center_pod_lb']:.1f} lb, seed {s['seed']}")
+    print(f"  set-up {r['setup_wall_s']:.1f} s, run {r['run_wall_s']:.2f} s "
+          f"({r['real_time_factor']:.0f}x real time)")
+    units = {"n_m": "N m", "lb_ft": "lb-ft", "n": "N", "lb": "lb", "m_per_s": "m/s", "ft_per_s": "ft/s"}
+    for label, p in doc["peak_perturbation"].items():
+        text = "  ".join(f"{v:10.5g} {units[k[6:]]:<5}" for k, v in p.items())
+        print(f"  peak |perturbation| {label:<24} {text}")
+    if doc["rms"]:
+        rec = doc["statistics_record"]
+        print(f"  RMS over {rec['statistics_duration_s']:.0f} s after {rec['statistics_start_s']:.0f} s"
+              f"{' (transient included: record shorter than 20 time constants)' if rec['transient_included'] else ''}:")
+        print(f"  {'output':<24} {'time domain':>12} {'freq. domain':>12} {'ratio':>7} {'1 s.e.':>7}")
+        for label, e in doc["rms"].items():
+            si = next(k for k in e if k.startswith("time_domain_rms_"))[len("time_domain_rms_"):]
+            print(f"  {label:<24} {e['time_domain_rms_' + si]:12.5g} {e['frequency_domain_rms_' + si]:12.5g} "
+                  f"{e['ratio']:7.4f} {e['ratio_standard_error']:7.4f}  [{e['unit']}]")
+    for kind, path in doc["files"].items():
+        if path:
+            print(f"  wrote {kind}: {path}")

@@ -1,0 +1,559 @@
+"""The time-domain gust simulation (issue 4): what each test proves.
+
+1. Integration is exact: the aircraft's own discrete modal system equals ``scipy.linalg.expm`` of
+   its augmented matrix over a slice of steps; a 1-cos gust response equals an independent BDF2
+   integration of the descriptor matrices lin.A, lin.B, lin.G with the Sears states appended.
+2. The two interfaces agree: per step (lazy loads, vz, shape) and batch give the same histories.
+3. Determinism: same seed and commands give bitwise equal outputs; another seed differs.
+4. Actuators: a step command is rate limited, then position limited; a NaN command is refused
+   and the last valid one kept.
+5. The sampling-error formula reproduces the reference note's 1.0 % at 48 h for the gust itself.
+6. ``flexgust simulate``: the .rrd holds wing, loads and gust over the whole run, the .npz holds
+   the documented arrays, the JSON carries the comparison; bad input is one line, exit status 2.
+
+The statistical cross-check against the frequency domain is in test_simulation_statistics.py (slow).
+"""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from flexgust_ros import cli
+from flexgust_ros.analysis import integrate
+from flexgust_ros.analysis.linearize import linearize
+from flexgust_ros.analysis.modes import modal_analysis
+from flexgust_ros.analysis.outputs import output_row
+from flexgust_ros.analysis.sears import BERCI_RIGHI_A, BERCI_RIGHI_B
+from flexgust_ros.analysis.spectra import von_karman_psd
+from flexgust_ros.analysis.trim import solve_trim
+from flexgust_ros.analysis.turbulence import TurbulenceModel
+from flexgust_ros.config import FT_M, load_aircraft
+from flexgust_ros.errors import InputError
+from flexgust_ros.simulation import (NPZ_KEYS, GustSimulation, Snapshot, TurbulenceSettings, blas_threads,
+                                     rms_relative_standard_error, world_points)
+
+#: expm of the augmented matrix and the closed-form ZOH are both exact; rounding over 60 steps
+EXPM_RTOL = 1e-9
+#: 1-cos against BDF2 at 1 ms: max |error| / peak (the brief's 1 %; measured 0.37 % at H = 30 ft,
+#: the residualisation of modes above 100 rad/s excited by the held gust; 0.03 % at 200 ft)
+ONE_COS_TOL = 0.01
+#: per step against batch: GEMV vs GEMM + blocked scan, a few ulp per step
+INTERFACE_RTOL = 1e-10
+CLI = [sys.executable, "-m", "flexgust_ros.cli"]
+
+
+@pytest.fixture(scope="module")
+def base():
+    """Trim, linear model and modes of the paper's aircraft (250 lb centre pod): ~20 s, shared."""
+    aircraft = load_aircraft()
+    trim = solve_trim(aircraft)
+    lin = linearize(trim)
+    return aircraft, trim, lin, modal_analysis(lin)
+
+
+@pytest.fixture(scope="module")
+def sim(base):
+    aircraft, trim, lin, modes = base
+    return GustSimulation(aircraft, dt_s=0.01, trim=trim, lin=lin, modes=modes,
+                          turbulence=TurbulenceSettings(seed=7))
+
+
+@pytest.fixture(scope="module")
+def one_cos_sim(base):
+    aircraft, trim, lin, modes = base
+    s = TurbulenceSettings(model=TurbulenceModel.ONE_MINUS_COSINE, amplitude_mps=FT_M, gradient_m=30 * FT_M,
+                           start_s=1.0)
+    return GustSimulation(aircraft, dt_s=0.01, trim=trim, lin=lin, modes=modes, turbulence=s)
+
+
+# ---------------------------------------------------------------------------------------------
+# 1. Exactness
+# ---------------------------------------------------------------------------------------------
+
+def test_discrete_system_equals_expm_of_the_augmented_matrix(sim):
+    """z' = Am z + Bm u with u held: [[Phi, Gamma], [0, I]] = expm([[Am, Bm], [0, 0]] dt)."""
+    system, d = sim.gust_system.system, sim.discrete
+    n_z, n_u = system.n_states, system.n_inputs
+    M = np.zeros((n_z + n_u, n_z + n_u))
+    M[:n_z, :n_z] = system.Am
+    M[:n_z, n_z:] = system.Bm
+    E = sla.expm(M * sim.dt_s)
+    Phi, Gamma = E[:n_z, :n_z], E[:n_z, n_z:]
+    assert np.allclose(d.Phi, Phi, rtol=0, atol=EXPM_RTOL)
+    assert np.abs(d.Gamma - Gamma).max() <= EXPM_RTOL * np.abs(Gamma).max()
+    # and the propagation over a slice of steps, inputs of realistic size (gust 0.3 m/s, flaps 1 deg)
+    rng = np.random.default_rng(3)
+    n = 60
+    u = np.zeros((n, n_u))
+    sl = sim.gust_system.input_slices
+    u[:, sl["gust"]] = 0.3 * rng.standard_normal((n, sim.gust_system.n_strips))
+    u[:, sl["flap"]] = math.radians(1.0) * rng.standard_normal((n, len(sim.surface_names)))
+    z = np.zeros(n_z)
+    y_ref = np.empty((n, system.n_outputs))
+    for k in range(n):
+        y_ref[k] = system.Cm @ z + system.Dm @ u[k]
+        z = Phi @ z + Gamma @ u[k]
+    y = integrate.simulate(d, u).y
+    stepper = integrate.Stepper(d)
+    y_step = np.array([stepper.step(u[k]) for k in range(n)])
+    osl = sim.gust_system.output_slices
+    for group in ("loads", "rigid", "vz", "shape"):
+        rows = osl[group]
+        scale = np.abs(y_ref[:, rows]).max()
+        assert np.abs(y[:, rows] - y_ref[:, rows]).max() <= EXPM_RTOL * scale, group
+        assert np.abs(y_step[:, rows] - y_ref[:, rows]).max() <= EXPM_RTOL * scale, group
+
+
+def bdf2_reference(lin, aircraft, gust, t_end_s, h_s, output):
+    """Independent reference: the descriptor system of eq. 40 plus six Berci-Righi states per strip,
+
+        [A 0; 0 I] [x; z]' + [B, -G_s C_z; 0, diag(a)] [x; z] = [0; 1] w(t),
+
+    integrated by BDF2 at step h with one sparse LU (no eigen-decomposition, no residualisation).
+    The Sears terms come straight from the published coefficients: z_i' = -a_i z_i + w with
+    a_i = b_i U / b, and the strip lift 2 pi rho U b sum_i A_i a_i z_i.  ``gust(t)`` is the
+    spanwise-uniform gust [m/s]; returns ``output @ x`` at t = 0, h, 2h, ...
+    """
+    n = lin.n_states
+    U, b = aircraft.flight.airspeed_m_per_s, aircraft.aero.semichord_m
+    rho = aircraft.flight.air_density_kg_per_m3
+    weights = np.array(BERCI_RIGHI_A) / np.sum(BERCI_RIGHI_A)
+    rates = np.array(BERCI_RIGHI_B) * U / b
+    n_strips, n_g = lin.model.geometry.n_elements, rates.size
+    Cz = sp.kron(sp.eye(n_strips), (2 * math.pi * rho * U * b * weights * rates)[None, :])
+    A = sp.block_diag([sp.csr_matrix(lin.A), sp.eye(n_strips * n_g)]).tocsc()
+    B = sp.bmat([[sp.csr_matrix(lin.B), -sp.csr_matrix(lin.input_matrix("strip_load")) @ Cz],
+                 [None, sp.diags(np.tile(rates, n_strips))]]).tocsc()
+    forcing = np.concatenate([np.zeros(n), np.ones(n_strips * n_g)])
+    lu = spla.splu(((1.5 / h_s) * A + B).tocsc())
+    n_steps = int(round(t_end_s / h_s))
+    x_prev = x = np.zeros(n + n_strips * n_g)  # at rest before the gust: x(-h) = x(0) = 0 exactly
+    out = [0.0]
+    for k in range(1, n_steps + 1):
+        x_prev, x = x, lu.solve(forcing * gust(k * h_s) + A @ ((4.0 * x - x_prev) / (2.0 * h_s)))
+        out.append(output @ x[:n])
+    return np.array(out)
+
+
+@pytest.mark.parametrize("gradient_ft", [30.0, 200.0])
+def test_one_minus_cosine_equals_bdf2_reference(one_cos_sim, base, gradient_ft):
+    """Same input (the simulation's held 1-cos samples), same linear system, BDF2 at 1 ms."""
+    aircraft, _, lin, _ = base
+    sim = one_cos_sim
+    sim.set_turbulence(TurbulenceSettings(model=TurbulenceModel.ONE_MINUS_COSINE, amplitude_mps=FT_M,
+                                          gradient_m=gradient_ft * FT_M, start_s=1.0))
+    U = aircraft.flight.airspeed_m_per_s
+    n = int(round((1.0 + 2 * gradient_ft * FT_M / U + 5.0) / sim.dt_s))
+    record = sim.run(n)
+    m2 = record.perturbation("M2@16r")
+    w = record.gust_mps[:, 0]
+    assert np.all(record.gust_mps == w[:, None]) and w.max() == pytest.approx(FT_M, rel=1e-3)
+
+    def held(t):  # the zero-order hold of the simulation's samples, right-continuous
+        return w[min(int(math.floor(t / sim.dt_s + 1e-9)), n - 1)]
+
+    h = 1e-3
+    row, _ = output_row("M2@16r", lin)
+    ref = bdf2_reference(lin, aircraft, held, (n - 1) * sim.dt_s, h, row)[::int(round(sim.dt_s / h))]
+    error = np.abs(m2 - ref).max() / np.abs(ref).max()
+    print(f"H = {gradient_ft:g} ft: peak M2 perturbation {np.abs(ref).max():.2f} N m, "
+          f"max |error| / peak = {error:.2e}")
+    assert error < ONE_COS_TOL
+
+
+def test_one_minus_cosine_converges_to_the_smooth_gust(base):
+    """At dt = 2 ms the held gust is close to the smooth 1-cos: the response is within 1 % of BDF2
+    fed with the continuous gust (measured 0.24 % at H = 30 ft; 1.2 % at dt = 10 ms)."""
+    aircraft, trim, lin, modes = base
+    H = 30 * FT_M
+    s = TurbulenceSettings(model=TurbulenceModel.ONE_MINUS_COSINE, amplitude_mps=FT_M, gradient_m=H, start_s=1.0)
+    sim = GustSimulation(aircraft, dt_s=0.002, trim=trim, lin=lin, modes=modes, turbulence=s)
+    U = aircraft.flight.airspeed_m_per_s
+    n = int(round((1.0 + 2 * H / U + 5.0) / sim.dt_s))
+    m2 = sim.run(n).perturbation("M2@16r")
+
+    def smooth(t):
+        x = U * (t - 1.0)
+        return 0.5 * FT_M * (1 - math.cos(math.pi * x / H)) if 0.0 <= x <= 2 * H else 0.0
+
+    row, _ = output_row("M2@16r", lin)
+    ref = bdf2_reference(lin, aircraft, smooth, (n - 1) * sim.dt_s, 1e-3, row)[::2]
+    error = np.abs(m2 - ref).max() / np.abs(ref).max()
+    print(f"dt = 2 ms against the smooth gust: max |error| / peak = {error:.2e}")
+    assert error < ONE_COS_TOL
+
+
+# ---------------------------------------------------------------------------------------------
+# 2. Per step against batch
+# ---------------------------------------------------------------------------------------------
+
+def test_per_step_and_batch_agree(sim):
+    sim.reset()
+    snaps = [sim.step() for _ in range(300)]
+    sim.reset()
+    rec = sim.run(300, shape_stride=3)
+    assert rec.shape_index.tolist() == list(range(0, 300, 3))
+    checks = {
+        "loads": (np.array([s.loads for s in snaps]), rec.loads),
+        "vz": (np.array([s.vz_mps for s in snaps]), rec.vz_mps),
+        "rigid": (np.array([s.rigid for s in snaps]), rec.rigid),
+        "attitude": (np.array([s.attitude_rad for s in snaps]), rec.attitude_rad),
+        "position": (np.array([s.position_m for s in snaps]), rec.position_m),
+        "shape": (np.array([s.shape_m for s in snaps])[rec.shape_index], rec.shape_m),
+    }
+    for name, (a, b) in checks.items():
+        assert np.abs(a - b).max() <= INTERFACE_RTOL * np.abs(b).max(), name
+    assert np.array_equal(np.array([s.gust_mps for s in snaps]), rec.gust_mps)
+    assert np.array_equal(np.array([s.t_s for s in snaps]), rec.t_s)
+    # vectorised evaluation of many snapshots equals the per-snapshot properties
+    ev = Snapshot.evaluate_many(snaps[:50], load_index=(5, 77), vz_index=(0, 30), loads=True, shape=True)
+    assert np.allclose(ev["loads"], checks["loads"][0][:50], rtol=1e-12, atol=1e-9)
+    assert np.allclose(ev["load_values"], checks["loads"][0][:50].reshape(50, -1)[:, [5, 77]], rtol=1e-12, atol=1e-9)
+    assert np.allclose(ev["vz_values"], checks["vz"][0][:50][:, [0, 30]], rtol=1e-12, atol=1e-15)
+    # the perturbation accessor, the midspan names, the trim
+    assert np.allclose(rec.perturbation("M2@16r"), rec.load("M2@16r") - sim.trim_loads[1, 30])
+    assert abs(sim.trim_vz_mps).max() < 1e-9  # level flight
+    assert sim.layout.index("vz@31") == sim.layout.n_loads + 9 + 30
+
+
+def test_shape_in_the_world_frame(sim):
+    """At trim the world shape is the trim shape; a rigid roll rotates it about the reference node."""
+    pts = world_points(sim.trim_shape_m, sim.trim_attitude_rad, np.zeros(3), sim.trim_attitude_rad)
+    assert np.allclose(pts, sim.trim_shape_m, atol=1e-12)
+    roll = sim.trim_attitude_rad + np.array([0.1, 0.0, 0.0])
+    pts = world_points(sim.trim_shape_m, roll, np.array([1.0, 2.0, 3.0]), sim.trim_attitude_rad)
+    assert np.allclose(np.linalg.norm(pts - [1.0, 2.0, 3.0], axis=1), np.linalg.norm(sim.trim_shape_m, axis=1))
+    left_tip = pts[0] - [1.0, 2.0, 3.0]  # y > 0 is the left tip; a positive roll lifts it
+    assert left_tip[2] > sim.trim_shape_m[0, 2]
+
+
+# ---------------------------------------------------------------------------------------------
+# 3. Determinism
+# ---------------------------------------------------------------------------------------------
+
+def _closed_loop(sim, n=400):
+    """A deterministic closed loop: flaps fed back from the midspan bending moment."""
+    out = []
+    for k in range(n):
+        s = sim.step()
+        if k % 10 == 0:
+            gain = 1e-5 * (s.loads[1, 30] - sim.trim_loads[1, 30])
+            sim.command(sim.trim_controls_rad - gain)
+        out.append(np.concatenate([s.loads.ravel(), s.rigid, s.vz_mps, s.gust_mps, s.controls_rad,
+                                   s.attitude_rad, s.position_m]))
+    return np.array(out)
+
+
+def test_same_seed_and_commands_are_bitwise_identical(sim):
+    sim.reset(seed=7)
+    a = _closed_loop(sim)
+    sim.reset(seed=7)
+    b = _closed_loop(sim)
+    assert np.array_equal(a, b)
+    sim.reset(seed=8)
+    c = _closed_loop(sim)
+    assert not np.allclose(a, c)
+    sim.reset(seed=7)
+
+
+def test_a_fresh_simulation_repeats_the_run(sim, base):
+    """Two independently built simulations (same seed, same commands) are bitwise equal."""
+    aircraft, trim, lin, modes = base
+    fresh = GustSimulation(aircraft, dt_s=0.01, trim=trim, lin=lin, modes=modes,
+                           turbulence=TurbulenceSettings(seed=7))
+    sim.reset(seed=7)
+    assert np.array_equal(_closed_loop(fresh, 200), _closed_loop(sim, 200))
+    sim.reset(seed=7)
+
+
+def test_reset_is_cheap_and_restarts_at_trim(sim):
+    import time
+
+    sim.step()
+    t0 = time.perf_counter()
+    sim.reset()
+    assert time.perf_counter() - t0 < 1.0  # the turbulence kernels are reused
+    assert sim.k == 0 and sim.t_s == 0.0
+    assert np.array_equal(sim.controls_rad, sim.trim_controls_rad)
+    assert np.array_equal(sim.stepper.state, np.zeros(sim.discrete.n_states))
+
+
+# ---------------------------------------------------------------------------------------------
+# 4. Actuators
+# ---------------------------------------------------------------------------------------------
+
+def test_step_command_is_rate_then_position_limited(sim):
+    sim.reset()
+    rate = sim.rate_limit_rad_per_s * sim.dt_s
+    limit = sim.deflection_limit_rad
+    c0 = sim.trim_controls_rad.copy()
+    target = np.full_like(c0, 1.0)  # beyond the position limit (30 deg)
+    target[0] = c0[0] - 0.05  # one surface a small step down
+    sim.command(target)
+    applied = np.array([sim.step().controls_rad for _ in range(40)])
+    k = np.arange(1, 41)[:, None]
+    expected = np.clip(c0 + np.clip(target - c0, -k * rate, k * rate), -limit, limit)
+    assert np.allclose(applied, expected, rtol=0, atol=1e-15)
+    assert np.all(applied[-1, 1:] == limit) and applied[-1, 0] == pytest.approx(c0[0] - 0.05, abs=1e-15)
+    assert np.all(np.abs(np.diff(applied, axis=0)) <= rate * (1 + 1e-12))
+    # the batch's closed-form actuator gives the same path
+    sim.reset()
+    sim.command(target)
+    assert np.allclose(sim.run(40).controls_rad, expected, rtol=0, atol=1e-15)
+    sim.reset()
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_command_is_refused_and_the_last_valid_one_kept(sim, bad):
+    sim.reset()
+    good = sim.trim_controls_rad + 0.01
+    sim.command(good)
+    command = good.copy()
+    command[2] = bad
+    with pytest.raises(InputError, match="not finite"):
+        sim.command(command)
+    assert np.array_equal(sim.command_rad, good)
+    for _ in range(5):
+        s = sim.step()
+    assert np.allclose(s.controls_rad, good) and np.all(np.isfinite(s.loads))
+    with pytest.raises(InputError, match="shape"):
+        sim.command(good[:3])
+    sim.reset()
+
+
+def test_bad_construction_arguments(base):
+    aircraft, trim, lin, modes = base
+    for dt in (0.0, -0.01, 0.2, float("nan")):
+        with pytest.raises(InputError, match="time step"):
+            GustSimulation(aircraft, dt_s=dt, trim=trim, lin=lin, modes=modes)
+    with pytest.raises(InputError, match="sigma_mps"):
+        TurbulenceSettings(sigma_mps=0.0)
+    with pytest.raises(InputError, match="length_scale_m"):
+        TurbulenceSettings(length_scale_m=-1.0)
+    with pytest.raises(InputError, match="seed"):
+        TurbulenceSettings(seed=-1)
+
+
+# ---------------------------------------------------------------------------------------------
+# 5. Sampling error of an RMS
+# ---------------------------------------------------------------------------------------------
+
+def test_rms_standard_error_reproduces_the_reference_value():
+    """turbulence.md 3.1: the Von Karman gust itself (L = 2500 ft, U = 40 ft/s) has
+    int rho^2 d tau = 33.4 s, i.e. a 1-sigma error of sigma_hat of 1.0 % at 48 h (2.4 % at 8 h)."""
+    omega = np.concatenate([[0.0], np.geomspace(1e-6, 1e3, 20001)])
+    psd = von_karman_psd(omega, 1.0, 2500.0 * FT_M, 40.0 * FT_M)[:, None]
+    assert rms_relative_standard_error(omega[1:], psd[1:], 48 * 3600.0)[0] == pytest.approx(0.0098, abs=2e-4)
+    assert rms_relative_standard_error(omega[1:], psd[1:], 8 * 3600.0)[0] == pytest.approx(0.024, abs=5e-4)
+
+
+def test_blas_threads_restores_the_previous_count():
+    from flexgust_ros.simulation import _openblas_handles
+
+    before = [get() for get, _ in _openblas_handles()]
+    with blas_threads(1):
+        assert all(get() == 1 for get, _ in _openblas_handles())
+    assert [get() for get, _ in _openblas_handles()] == before
+
+
+# ---------------------------------------------------------------------------------------------
+# 6. The command line
+# ---------------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def simulate_run(tmp_path_factory):
+    """One 20 s run of `flexgust simulate` writing .rrd, .npz and JSON (about 20 s)."""
+    d = tmp_path_factory.mktemp("simulate")
+    rrd, npz = d / "run.rrd", d / "run.npz"
+    p = subprocess.run(CLI + ["simulate", "--duration-s", "20", "--seed", "3", "--rrd", str(rrd), "--npz", str(npz),
+                              "--json"], capture_output=True, text=True, timeout=600)
+    return p, rrd, npz, d
+
+
+def test_simulate_json(simulate_run):
+    p, _, _, _ = simulate_run
+    assert p.returncode == 0, p.stderr
+    assert p.stderr == ""  # no progress bar when stderr is not a terminal
+    doc = json.loads(p.stdout)
+    assert doc["settings"]["n_steps"] == 2000 and doc["settings"]["seed"] == 3
+    assert doc["outputs"] == {"midspan_bending_moment": "M2@16r", "midspan_shear": "F3@16r",
+                              "tip_vertical_velocity": "vz@31"}
+    m = doc["rms"]["midspan_bending_moment"]
+    for key in ("time_domain_rms_n_m", "frequency_domain_rms_n_m", "standard_error_n_m", "time_domain_rms_lb_ft",
+                "ratio", "ratio_standard_error", "sampled_system_rms_n_m"):
+        assert math.isfinite(m[key]), key
+    assert m["ratio"] == pytest.approx(m["time_domain_rms_n_m"] / m["frequency_domain_rms_n_m"])
+    assert doc["rms"]["tip_vertical_velocity"]["unit"] == "m/s"
+    assert "time_domain_rms_m_per_s" in doc["rms"]["tip_vertical_velocity"]
+    assert doc["statistics_record"]["transient_included"] is True  # 20 s is shorter than 20 time constants
+
+
+def test_simulate_npz_holds_the_documented_arrays(simulate_run):
+    p, _, npz, d = simulate_run
+    assert p.returncode == 0, p.stderr
+    with np.load(npz) as f:
+        assert set(f.files) == set(NPZ_KEYS)
+        n = 2000
+        assert f["t_s"].shape == (n,) and f["t_s"][-1] == pytest.approx(19.99)
+        assert f["gust_mps"].shape == (n, 30) and f["strip_y_m"].shape == (30,)
+        assert f["loads"].shape == (n, 4, 60)
+        assert list(f["load_quantities"]) == ["M1", "M2", "M3", "F3"]
+        assert f["load_names"].shape == (240,) and f["load_station_m"].shape == (60,)
+        names = list(f["load_names"])
+        i = names.index("M2@16r")
+        assert np.array_equal(f["loads"].reshape(n, -1)[:, i], f["midspan_bending_moment_nm"])
+        assert f["controls_rad"].shape == (n, 6) and f["surface_names"].shape == (6,)
+        assert f["rigid"].shape == (n, 9) and list(f["rigid_names"])[:3] == ["u", "v", "w"]
+        assert f["vz_mps"].shape == (n, 31) and np.array_equal(f["vz_mps"][:, -1], f["tip_vertical_velocity_mps"])
+        assert int(f["seed"]) == 3
+        settings = json.loads(str(f["settings_json"]))
+        assert settings["dt_s"] == 0.01 and settings["model"] == "non_uniform"
+    assert not list(d.glob(".*.tmp"))  # no temporary file left behind
+
+
+def test_simulate_rrd_holds_wing_loads_and_gust_over_the_whole_run(simulate_run):
+    from flexgust_ros.recording.rerun_sink import ENTITY_PATHS, read_entity, spanwise_path
+
+    p, rrd, npz, _ = simulate_run
+    assert p.returncode == 0, p.stderr
+    for key, column, rows in (("wing", "LineStrips3D:strips", 1000), ("bending_moment", "Scalars:scalars", 2000),
+                              ("gust_arrows", "Arrows3D:vectors", 1000), ("pods", "Points3D:positions", 1000),
+                              ("attitude", "Scalars:scalars", 2000)):
+        t, cols = read_entity(rrd, ENTITY_PATHS[key])
+        assert t.size == rows, key
+        assert t[0] == 0.0 and t[-1] == pytest.approx(19.99 if rows == 2000 else 19.98), key
+        assert column in cols, (key, list(cols))
+    t, cols = read_entity(rrd, ENTITY_PATHS["wing"])
+    strip = np.array(cols["LineStrips3D:strips"][-1][0])
+    assert strip.shape == (31, 3)
+    t, cols = read_entity(rrd, ENTITY_PATHS["bending_moment"])
+    with np.load(npz) as f:
+        assert np.allclose(np.array(cols["Scalars:scalars"])[:, 0], f["midspan_bending_moment_nm"])
+    t, cols = read_entity(rrd, spanwise_path("M2"))
+    assert t.size == 200 and np.array(cols["LineStrips2D:strips"][0][0]).shape == (60, 2)
+    from rerun.chunk import RrdReader
+
+    assert len(RrdReader(str(rrd)).blueprints()) == 1
+
+
+def test_per_step_rerun_logging(sim, tmp_path):
+    from flexgust_ros.recording.rerun_sink import ENTITY_PATHS, RerunSink, open_recording, read_entity
+
+    sim.reset()
+    path = tmp_path / "steps.rrd"
+    rec = open_recording(path)
+    sink = RerunSink.for_simulation(rec, sim, rate_hz=25.0, flush_every_s=0.5)
+    snaps = []
+    for _ in range(130):
+        snaps.append(sim.step())
+        sink.log_snapshot(snaps[-1])
+    sink.close()
+    rec.disconnect()
+    t, cols = read_entity(path, ENTITY_PATHS["bending_moment"])
+    assert t.size == 130 and t[-1] == pytest.approx(1.29)
+    assert np.allclose(np.array(cols["Scalars:scalars"])[:, 0], [s.loads[1, 30] for s in snaps])
+    t, cols = read_entity(path, ENTITY_PATHS["wing"])
+    assert np.allclose(t, np.arange(0, 130, 4) * 0.01)
+    sim.reset()
+
+
+def _main_one_line(capsys, *argv):
+    rc = cli.main(list(argv))
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    return rc, lines
+
+
+@pytest.mark.parametrize("args, match", [
+    (("--dt-s", "0"), "0 < dt <= 0.1"),
+    (("--dt-s", "-0.01"), "0 < dt <= 0.1"),
+    (("--dt-s", "0.2"), "0 < dt <= 0.1"),
+    (("--duration-s", "0"), "0 < T <= 172800"),
+    (("--duration-s", "2e5"), "0 < T <= 172800"),
+    (("--duration-s", "nan"), "0 < T <= 172800"),
+    (("--sigma-fps", "0"), "RMS gust velocity > 0"),
+    (("--sigma-fps", "-1"), "RMS gust velocity > 0"),
+    (("--length-scale-ft", "0"), "length scale > 0"),
+    (("--gust-model", "dryden"), "expected one of non_uniform, uniform, discrete"),
+    (("--gust-gradient-ft", "0"), "gradient > 0"),
+    (("--npz", "/nonexistent-dir/run.npz"), "does not exist"),
+    (("--npz", "/proc/run.npz"), "cannot write"),
+    (("--rrd", "/tmp"), "is a directory"),
+    (("--dt-s", "abc"), "invalid float value"),
+])
+def test_simulate_bad_input_is_one_line_and_status_2(capsys, args, match):
+    rc, lines = _main_one_line(capsys, "simulate", *args)
+    assert rc == 2
+    assert len(lines) == 1 and match in lines[0], lines
+
+
+def test_simulate_bad_input_exit_status_of_the_process(tmp_path):
+    p = subprocess.run(CLI + ["simulate", "--sigma-fps", "0", "--npz", str(tmp_path / "x.npz")],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_recordings_of_the_same_run_are_equal(sim, tmp_path):
+    """log_time and log_tick are off and the recording id fixed: two recordings of the same seed
+    hold the same data (`rerun rrd compare --unordered`), another seed differs."""
+    from pathlib import Path
+
+    from flexgust_ros.recording.rerun_sink import RerunSink, open_recording
+
+    paths = []
+    for seed in (7, 7, 8):
+        sim.reset(seed=seed)
+        record = sim.run(300, shape_stride=2)
+        path = tmp_path / f"run{len(paths)}.rrd"
+        rec = open_recording(path)
+        sink = RerunSink.for_simulation(rec, sim)
+        sink.log_record(record)
+        sink.close()
+        rec.disconnect()
+        paths.append(path)
+    sim.reset(seed=7)
+    rerun_cli = Path(sys.executable).with_name("rerun")
+    if not rerun_cli.exists():
+        pytest.skip("the rerun command-line tool is not installed beside the interpreter")
+    same = subprocess.run([str(rerun_cli), "rrd", "compare", "--unordered", str(paths[0]), str(paths[1])],
+                          capture_output=True, text=True, timeout=120)
+    assert same.returncode == 0, same.stderr[-2000:]
+    other = subprocess.run([str(rerun_cli), "rrd", "compare", "--unordered", str(paths[0]), str(paths[2])],
+                           capture_output=True, text=True, timeout=120)
+    assert other.returncode != 0
+
+
+def test_missing_rerun_is_a_named_error(monkeypatch):
+    from flexgust_ros.errors import FlexgustError
+    from flexgust_ros.recording import rerun_sink
+
+    monkeypatch.setitem(sys.modules, "rerun", None)
+    with pytest.raises(rerun_sink.RerunUnavailableError, match="pip install rerun-sdk") as info:
+        rerun_sink.open_recording()
+    assert isinstance(info.value, FlexgustError)
+
+
+def test_thrust_is_settable_and_acts_in_both_interfaces(sim):
+    sim.reset()
+    more = sim.trim_thrust_n + 5.0
+    sim.thrust_n = more
+    snaps = [sim.step() for _ in range(200)]
+    assert np.array_equal(snaps[-1].thrust_n, more)
+    assert snaps[-1].rigid[0] > sim.trim_rigid[0]  # more thrust: faster
+    sim.reset()
+    sim.thrust_n = more
+    rec = sim.run(200)
+    assert np.allclose(rec.rigid, np.array([s.rigid for s in snaps]), rtol=1e-12, atol=1e-12)
+    with pytest.raises(InputError, match="one per motor"):
+        sim.thrust_n = [1.0, np.nan, 1.0, 1.0, 1.0]
+    sim.reset()
+    assert np.array_equal(sim.thrust_n, sim.trim_thrust_n)
