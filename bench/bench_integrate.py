@@ -140,15 +140,26 @@ def main():
     print(f"discretize:          {t_disc * 1e3:.2f} ms")
 
     u = rng.standard_normal((n_steps, G.shape[1]))
-    batch_times = []
+    u_slice = u[:DLSIM_STEPS]
+    dense = (system.Phi, system.Gamma, system.C, system.D, DT_S)
+    scale = n_steps / DLSIM_STEPS
+    # simulate and dlsim alternate, so that each pair of runs sees about the same machine load.
+    batch_times, dlsim_times = [], []
     for _ in range(REPEATS):
-        t_batch, result = timed(simulate, system, u)
-        batch_times.append(t_batch)
-        del result
-    t_best, t_median = min(batch_times), statistics.median(batch_times)
-    print(f"simulate, {n_steps} steps ({DURATION_S:.0f} s simulated): best {t_best:.2f} s, "
-          f"median {t_median:.2f} s over {REPEATS} runs "
-          f"-> {DURATION_S / t_median:.0f}x real time (median)")
+        batch_times.append(timed(simulate, system, u)[0])
+        t_dlsim, (_, y_dlsim, _) = timed(dlsim, dense, u_slice)
+        dlsim_times.append(t_dlsim * scale)
+    t_median = statistics.median(batch_times)
+    ratios = [d / b for d, b in zip(dlsim_times, batch_times)]
+    print(f"simulate, {n_steps} steps ({DURATION_S:.0f} s simulated): "
+          f"{', '.join(f'{t:.2f}' for t in batch_times)} s -> best {min(batch_times):.2f} s, "
+          f"median {t_median:.2f} s = {DURATION_S / t_median:.0f}x real time (median)")
+    print(f"scipy.signal.dlsim, timed on {DLSIM_STEPS} steps and scaled linearly (x{scale:.0f}) "
+          f"to {n_steps}: {', '.join(f'{t:.1f}' for t in dlsim_times)} s -> simulate is "
+          f"{', '.join(f'{r:.1f}' for r in ratios)}x faster run by run "
+          f"(median {statistics.median(ratios):.1f}x)")
+    error = np.abs(simulate(system, u_slice).y - y_dlsim).max() / np.abs(y_dlsim).max()
+    print(f"  check: max |y - y_dlsim| / max |y_dlsim| = {error:.1e}")
 
     variants = [("scan_threads=2", {"scan_threads": 2}, None)]
     if blas_threads is not None:
@@ -157,22 +168,15 @@ def main():
     for label, options, n_blas in variants:
         runs = []
         for _ in range(2):
+            reference = timed(simulate, system, u)[0]        # default, right before, same load
             if n_blas is None:
-                runs.append(timed(simulate, system, u, **options)[0])
+                variant = timed(simulate, system, u, **options)[0]
             else:
                 with blas_threads(n_blas):
-                    runs.append(timed(simulate, system, u, **options)[0])
-        print(f"  variant {label}: best {min(runs):.2f} s")
-
-    u_slice = u[:DLSIM_STEPS]
-    dense = (system.Phi, system.Gamma, system.C, system.D, DT_S)
-    t_dlsim, (_, y_dlsim, _) = timed(dlsim, dense, u_slice)
-    t_dlsim_full = t_dlsim * n_steps / DLSIM_STEPS
-    y_ours = simulate(system, u_slice).y
-    error = np.abs(y_ours - y_dlsim).max() / np.abs(y_dlsim).max()
-    print(f"scipy.signal.dlsim, {DLSIM_STEPS} steps: {t_dlsim:.2f} s, scaled linearly to "
-          f"{n_steps} steps: {t_dlsim_full:.1f} s -> simulate is {t_dlsim_full / t_median:.1f}x "
-          f"faster (median); max |y - y_dlsim| / max |y_dlsim| = {error:.1e}")
+                    variant = timed(simulate, system, u, **options)[0]
+            runs.append((variant, reference))
+        pairs = ", ".join(f"{v:.2f} s (default {r:.2f} s)" for v, r in runs)
+        print(f"  variant {label}: {pairs}")
 
     chunk = 8192
     n_chunks = n_steps / chunk
@@ -205,14 +209,15 @@ def main():
     for u_k in u_steps:
         stepper.step(u_k)
     alloc_us = (time.perf_counter() - start) / STEPPER_STEPS * 1e6
-    print(f"Stepper.step: median {statistics.median(per_step_us):.1f} us/step with out= "
+    print(f"Stepper.step: median {statistics.median(per_step_us):.1f} us/step "
+          f"(best {min(per_step_us):.1f}) with out= "
           f"(runs: {', '.join(f'{t:.1f}' for t in per_step_us)}), {alloc_us:.1f} us/step "
           f"allocating y -> {DT_S * 1e6 / statistics.median(per_step_us):.0f}x real time")
 
     print(f"load average at end (1/5/15 min): {os.getloadavg()}")
     print("targets: "
           f"real time >= {TARGET_REAL_TIME_FACTOR:.0f}x: {DURATION_S / t_median:.0f}x; "
-          f"vs dlsim >= {TARGET_SPEEDUP_VS_DLSIM:.0f}x: {t_dlsim_full / t_median:.1f}x; "
+          f"vs dlsim >= {TARGET_SPEEDUP_VS_DLSIM:.0f}x: {statistics.median(ratios):.1f}x; "
           f"per step <= {TARGET_US_PER_STEP:.0f} us: {statistics.median(per_step_us):.1f} us")
 
 

@@ -1,0 +1,271 @@
+"""``flexgust_gla_controller``: an example gust-load-alleviation controller for ``flexgust_node``.
+
+What a user's controller looks like: it reads ``wing/loads`` (the layout from the latched
+``wing/stations``) and ``odom`` (for the stamp), and commands ``control_surfaces/command`` with
+absolute deflections relative to the latched trim ``control_surfaces/trim``.  It works in every
+time mode of the simulator; in ``lockstep`` it echoes the stamp of the state it answers.
+
+Control law (:class:`GlaLaw`), per state sample k at sim time t_k:
+
+    e_k    = M_k - mean_k                      perturbation of the midspan bending moment [N m]
+                                               about its running mean (first order, time
+                                               constant ``mean_time_constant_s``)
+    f_k    = f_{k-1} + a (e_k - f_{k-1})       first-order low-pass, a = 1 - exp(-2 pi f_c dt)
+    u_k    = clip(K f_k, -authority, +authority)
+    outer flaps (both sides)  = trim + u_k
+    inner flaps (both sides)  = trim - inner_ratio u_k
+
+The sensed load is ``station`` (default ``M2@16r``: flatwise bending moment just right of the
+midspan node).  With the positive gain K a more negative bending moment (more lift carried by
+the wing) turns the outer flaps trailing edge up and the inner flaps down: lift moves inboard, the
+bending moment drops.  The opposite inner deflection (``inner_ratio`` 1, equal flap spans) keeps
+the total lift and pitching moment nearly unchanged.  That matters on this tailless wing: the
+outer flaps alone are also its pitch control, and below ~0.1 Hz (where most of the midspan
+bending variance of non-uniform turbulence lies) their pitching moment undoes the direct effect;
+``inner_ratio: 0`` gives the outer-flaps-only law.
+
+The command answering the state stamped t_k acts over the simulator's next step: a one-sample
+computational delay, as in any sampled controller.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import JumpThreshold
+from rclpy.duration import Duration
+from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from . import conversions as cv
+
+NODE_NAME = 'flexgust_gla_controller'
+TOPIC_LOADS = 'wing/loads'
+TOPIC_STATIONS = 'wing/stations'
+TOPIC_ODOM = 'odom'
+TOPIC_TRIM = 'control_surfaces/trim'
+TOPIC_COMMAND = 'control_surfaces/command'
+
+STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                       history=HistoryPolicy.KEEP_LAST)
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+_NS = 1_000_000_000
+
+
+class GlaLaw:
+    """The control law of the module docstring; plain Python, testable without ROS.
+
+    Parameters
+    ----------
+    gain_rad_per_nm : float
+        [rad/(N m)] K.
+    mean_time_constant_s : float
+        [s] time constant of the running mean removed from the sensed load.
+    lowpass_hz : float
+        [Hz] corner of the first-order low-pass.
+    authority_rad : float
+        [rad] limit of the deflection increment u.
+    """
+
+    def __init__(self, gain_rad_per_nm, mean_time_constant_s, lowpass_hz, authority_rad):
+        self.gain = float(gain_rad_per_nm)
+        self.tau = float(mean_time_constant_s)
+        self.lowpass_hz = float(lowpass_hz)
+        self.authority = float(authority_rad)
+        self.reset()
+
+    def reset(self):
+        self.t_s = None
+        self.mean = 0.0
+        self.filtered = 0.0
+        self.u = 0.0
+
+    def update(self, load, t_s):
+        """New sample ``load`` [N m] at ``t_s`` [s]; returns the increment u [rad]."""
+        if self.t_s is None:
+            self.mean = load  # start at the first sample: no step at switch-on
+        else:
+            dt = max(t_s - self.t_s, 0.0)
+            self.mean += (1.0 - math.exp(-dt / self.tau)) * (load - self.mean)
+            a = 1.0 - math.exp(-2.0 * math.pi * self.lowpass_hz * dt)
+            self.filtered += a * ((load - self.mean) - self.filtered)
+        self.t_s = t_s
+        self.u = min(max(self.gain * self.filtered, -self.authority), self.authority)
+        return self.u
+
+
+def _described(text, lo=None, hi=None):
+    d = ParameterDescriptor(description=text)
+    if lo is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+    return d
+
+
+class GlaController(Node):
+    """The controller node (see the module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        self.declare_parameter('gain_rad_per_nm', 1.0e-4, _described(
+            '[rad/(N m)] gain K from the filtered bending-moment perturbation to the outer-flap increment',
+            -1e-2, 1e-2))
+        self.declare_parameter('mean_time_constant_s', 10.0, _described(
+            '[s] time constant of the running mean removed from the sensed load', 0.1, 1000.0))
+        self.declare_parameter('lowpass_hz', 0.5, _described('[Hz] first-order low-pass corner', 0.01, 50.0))
+        self.declare_parameter('authority_rad', 0.0873, _described(
+            '[rad] limit of the flap increment about trim', 0.0, 0.5))
+        self.declare_parameter('inner_ratio', 1.0, _described(
+            '[-] inner flaps move by -inner_ratio * u (0 = outer flaps only)', 0.0, 2.0))
+        self.declare_parameter('station', 'M2@16r', ParameterDescriptor(
+            description='sensed load, quantity@node side as in wing/stations (M1|M2|M3|F3 @ node l|r)', read_only=True))
+        self.declare_parameter('outer_surfaces', ['flap_left_outer', 'flap_right_outer'], ParameterDescriptor(
+            description='surfaces moved by +u', read_only=True))
+        self.declare_parameter('inner_surfaces', ['flap_left_inner', 'flap_right_inner'], ParameterDescriptor(
+            description='surfaces moved by -inner_ratio u', read_only=True))
+        self.declare_parameter('enabled', True, ParameterDescriptor(
+            description='false: answer every state with the trim deflections (open loop, same timing)'))
+        self.add_on_set_parameters_callback(self._check)
+        self.add_post_set_parameters_callback(self._apply)
+        quantity, node, side = cv.parse_load_name(self.get_parameter('station').value)
+        self._want = (cv.LOAD_QUANTITIES.index(quantity), node, side)
+        self._law = GlaLaw(self._p('gain_rad_per_nm'), self._p('mean_time_constant_s'), self._p('lowpass_hz'),
+                           self._p('authority_rad'))
+        self._row = None  # station row in wing/loads
+        self._trim = None  # {surface: rad}
+        self._load = None
+        self._odom_ns = None
+        self._answered_ns = None
+        self._answer = None
+        self.answers = 0
+        self._pub = self.create_publisher(JointState, TOPIC_COMMAND, STATE_QOS,
+                                          event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+        self.create_subscription(Float64MultiArray, TOPIC_STATIONS, self._on_stations, LATCHED_QOS)
+        self.create_subscription(JointState, TOPIC_TRIM, self._on_trim, LATCHED_QOS)
+        self.create_subscription(Float64MultiArray, TOPIC_LOADS, self._on_loads, STATE_QOS)
+        self.create_subscription(Odometry, TOPIC_ODOM, self._on_odom, STATE_QOS)
+        # The handle must be kept: a dropped jump callback crashes rclpy on the next backward jump.
+        self._jump_handle = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1)), post_callback=self._on_jump)
+        self.get_logger().info(
+            f'gain {self._law.gain:g} rad/(N m) on {self.get_parameter("station").value}, running mean '
+            f'{self._law.tau:g} s, low-pass {self._law.lowpass_hz:g} Hz, authority {self._law.authority:g} rad, '
+            f'inner ratio {self._p("inner_ratio"):g}, use_sim_time {self._p("use_sim_time")}')
+
+    def _p(self, name):
+        return self.get_parameter(name).value
+
+    def _check(self, params):
+        for prm in params:
+            if isinstance(prm.value, float) and not math.isfinite(prm.value):
+                return SetParametersResult(successful=False, reason=f'{prm.name}: expected a finite value')
+        return SetParametersResult(successful=True)
+
+    def _apply(self, params):
+        names = {p.name for p in params}
+        if names & {'gain_rad_per_nm', 'mean_time_constant_s', 'lowpass_hz', 'authority_rad'}:
+            law = self._law
+            law.gain, law.tau = self._p('gain_rad_per_nm'), self._p('mean_time_constant_s')
+            law.lowpass_hz, law.authority = self._p('lowpass_hz'), self._p('authority_rad')
+
+    # ----------------------------------------------------------------- inputs
+    def _on_stations(self, msg):
+        table = np.frombuffer(msg.data, dtype=np.float64).reshape(msg.layout.dim[0].size, msg.layout.dim[1].size)
+        cols = msg.layout.dim[1].label.split(',')
+        q, node, side = self._want
+        hit = np.flatnonzero((table[:, cols.index('node')] == node) & (table[:, cols.index('side')] == side))
+        if hit.size != 1:
+            self.get_logger().error(f'station {self.get_parameter("station").value} is not in {TOPIC_STATIONS}')
+            return
+        self._row = int(hit[0])
+
+    def _on_trim(self, msg):
+        self._trim = dict(zip(msg.name, msg.position))
+        self._law.reset()
+
+    def _on_loads(self, msg):
+        if self._row is None:
+            return
+        q = self._want[0]
+        self._load = cv.loads_from_msg(msg)[self._row, q]
+
+    def _on_odom(self, msg):
+        t_ns = cv.stamp_ns(msg.header.stamp)
+        if self._answered_ns is not None and t_ns < self._answered_ns:
+            # the simulator was reset (time went back): start the filters again
+            self._law.reset()
+            self._answered_ns = None
+        self._odom_ns = t_ns
+        self._answer_state()
+
+    def _on_jump(self, jump):
+        self.get_logger().info(f'sim time jumped by {jump.delta.nanoseconds / _NS:+.6f} s')
+
+    # ----------------------------------------------------------------- answer
+    def _answer_state(self):
+        """Answer the state stamped like this odom, with the latest wing/loads.
+
+        The simulator publishes wing/loads before odom, and between two processes on one host the
+        middleware (Fast DDS: one receive channel per participant) hands them over in that order,
+        so the latest loads are those of this step (the wing/loads subscription is created first,
+        so it is also served first when both are ready; the lockstep determinism test checks the
+        pairing).  Answering on every odom at once, never waiting for a second message, keeps the
+        loop from locking into late answers after lockstep timeouts.
+        """
+        t_ns = self._odom_ns
+        if self._answered_ns is not None and t_ns <= self._answered_ns:
+            return  # a repeated state: answered already
+        self._answered_ns = t_ns
+        msg = JointState()
+        msg.header.stamp = cv.time_msg(t_ns)
+        if self._trim is not None and self._load is not None:
+            u = self._law.update(float(self._load), t_ns / _NS) if self._p('enabled') else 0.0
+            ratio = self._p('inner_ratio')
+            names, pos = [], []
+            for n in self._p('outer_surfaces'):
+                if n in self._trim:
+                    names.append(n)
+                    pos.append(self._trim[n] + u)
+            if ratio:
+                for n in self._p('inner_surfaces'):
+                    if n in self._trim:
+                        names.append(n)
+                        pos.append(self._trim[n] - ratio * u)
+            msg.name = names
+            msg.position = pos
+        self._pub.publish(msg)  # empty until the trim is known: still answers the lockstep
+        self.answers += 1
+
+
+def main(args=None):
+    """Console script ``flexgust_gla_controller --ros-args --params-file config/gla_controller.yaml``."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = GlaController()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:  # noqa: BLE001
+        if rclpy.ok():  # a callback that fails to publish after SIGINT/SIGTERM is the shutdown itself
+            raise
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

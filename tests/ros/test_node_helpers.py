@@ -1,0 +1,236 @@
+"""Shared helpers of the flexgust_node tests (no tests here).
+
+A node process is expensive to start (trim + QZ + turbulence kernels: 5-50 s on a loaded machine),
+so each test module starts its processes once, on a DDS domain of its own (ids 101..200; the
+function-scoped ``domain_id`` fixture of conftest.py uses 1..100), and its tests share them.  The
+test process joins that domain with its own rclpy Context and a listener node spun in a thread.
+Every wait is bounded; every test also runs under :func:`alarm_timeout`.
+"""
+from __future__ import annotations
+
+import contextlib
+import itertools
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+
+ROOT = Path(__file__).resolve().parents[2]
+NODE_YAML = ROOT / 'config' / 'flexgust_node.yaml'
+GLA_YAML = ROOT / 'config' / 'gla_controller.yaml'
+#: [s] the longest a node may take to start here (trim + QZ + kernels on a loaded 2-core machine)
+STARTUP_S = 150.0
+_module_counter = itertools.count()
+
+
+def require_rclpy():
+    """Import rclpy; skip locally without it, FAIL in CI (as conftest.require_rclpy)."""
+    try:
+        import rclpy
+    except ImportError as exc:
+        msg = f'rclpy is not importable ({exc}); run `make venv`'
+        if os.environ.get('CI', '').strip().lower() in {'1', 'true', 'yes', 'on'}:
+            pytest.fail(msg, pytrace=False)
+        pytest.skip(msg)
+    return rclpy
+
+
+def timeout(seconds):
+    """Decorator: the per-test limit of :func:`per_test_timeout`."""
+    def deco(fn):
+        fn.timeout_s = seconds
+        return fn
+    return deco
+
+
+def module_domain_id():
+    """A DDS domain id in 101..200, different for each module of this process."""
+    return 101 + (os.getpid() * 13 + next(_module_counter)) % 100
+
+
+def ros_env_for(domain):
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.pop('ROS_LOCALHOST_ONLY', None)
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+@contextlib.contextmanager
+def alarm_timeout(seconds, what='test'):
+    """Fail (not hang) if the block takes longer than ``seconds`` (SIGALRM; main thread only)."""
+    def fire(signum, frame):
+        raise TimeoutError(f'{what} exceeded its {seconds:g} s timeout')
+
+    old = signal.signal(signal.SIGALRM, fire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+class Proc:
+    """A ROS node started as ``python -m <module> --ros-args ...`` with its log captured."""
+
+    def __init__(self, module, args, env, cwd, name):
+        self.log_path = Path(cwd) / f'{name}.log'
+        self._log = open(self.log_path, 'w')
+        self.popen = subprocess.Popen([sys.executable, '-m', module, '--ros-args', *args], env=env, cwd=cwd,
+                                      stdout=self._log, stderr=subprocess.STDOUT)
+
+    @property
+    def pid(self):
+        return self.popen.pid
+
+    def log(self):
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text()
+
+    def wait_for_log(self, text, timeout):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if text in self.log():
+                return True
+            if self.popen.poll() is not None:
+                return text in self.log()
+            time.sleep(0.1)
+        return False
+
+    def stop(self, sig=signal.SIGINT, timeout=20.0):
+        """Send ``sig`` and wait; returns the exit status (kills after ``timeout``)."""
+        if self.popen.poll() is None:
+            self.popen.send_signal(sig)
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.popen.kill()
+                self.popen.wait(5)
+        self._log.close()
+        return self.popen.returncode
+
+
+def node_args(**params):
+    """``--params-file config/flexgust_node.yaml -p k:=v ...`` (strings quoted for YAML)."""
+    out = ['--params-file', str(NODE_YAML)]
+    for k, v in params.items():
+        k = k.replace('__', '.')
+        if isinstance(v, bool):
+            v = 'true' if v else 'false'
+        elif isinstance(v, str):
+            v = json.dumps(v)
+        out += ['-p', f'{k}:={v}']
+    return out
+
+
+def start_sim(env, cwd, name='sim', **params):
+    return Proc('flexgust_ros.ros.node', node_args(**params), env, cwd, name)
+
+
+def start_gla(env, cwd, name='gla', **params):
+    args = ['--params-file', str(GLA_YAML)]
+    for k, v in params.items():
+        args += ['-p', f'{k}:={json.dumps(v) if isinstance(v, str) else v}']
+    return Proc('flexgust_ros.ros.gla_controller', args, env, cwd, name)
+
+
+class Ros:
+    """An rclpy Context on ``domain`` with one node spun by a SingleThreadedExecutor in a thread."""
+
+    def __init__(self, domain, name='flexgust_test'):
+        self.rclpy = require_rclpy()
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.ctx = self.rclpy.Context()
+        self.rclpy.init(context=self.ctx, domain_id=domain)
+        self.node = self.rclpy.create_node(name, context=self.ctx)
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+        self.lock = threading.Lock()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: BLE001 - shutdown of the context ends the spin
+            pass
+
+    def close(self):
+        self.executor.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.ctx)
+        self._thread.join(timeout=3.0)
+
+    def record(self, msg_type, topic, qos=None, keep=None):
+        """Subscribe and append (wall time, message) to the returned list."""
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        out = []
+        qos = qos or QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+        def cb(msg):
+            with self.lock:
+                out.append((time.monotonic(), msg))
+                if keep is not None and len(out) > keep:
+                    del out[:len(out) - keep]
+
+        self.node.create_subscription(msg_type, topic, cb, qos)
+        return out
+
+    def call(self, srv_type, name, request, timeout=30.0):
+        """A service call from the test thread (the executor spins elsewhere); None on timeout."""
+        cli = self.node.create_client(srv_type, name)
+        try:
+            if not cli.wait_for_service(timeout_sec=min(timeout, 20.0)):
+                return None
+            fut = cli.call_async(request)
+            end = time.monotonic() + timeout
+            while not fut.done() and time.monotonic() < end:
+                time.sleep(0.01)
+            return fut.result() if fut.done() else None
+        finally:
+            self.node.destroy_client(cli)
+
+    def set_parameters(self, node_name, params, timeout=10.0):
+        """SetParameters on another node; returns the list of SetParametersResult (or None)."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in params.items()])
+        res = self.call(SetParameters, f'/{node_name}/set_parameters', req, timeout)
+        return None if res is None else list(res.results)
+
+
+def wait_until(pred, timeout, interval=0.02):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(interval)
+    return bool(pred())
+
+
+def diag_values(msg, name='flexgust_sim: simulator'):
+    from flexgust_ros.ros.conversions import diagnostic_values
+
+    return diagnostic_values(msg, name)
+
+
+@pytest.fixture(autouse=True)
+def per_test_timeout(request):
+    """Every test of a module that imports this fixture fails after ``@timeout(s)`` seconds
+    (default: the module's ``TEST_TIMEOUT_S``, else 120 s)."""
+    seconds = getattr(request.function, 'timeout_s', getattr(request.module, 'TEST_TIMEOUT_S', 120.0))
+    with alarm_timeout(seconds, request.node.name):
+        yield
