@@ -50,6 +50,7 @@ from numpy.typing import ArrayLike
 from scipy import special
 
 from flexgust_ros.errors import InputError
+from .spectra import _positive_scalar
 
 __all__ = [
     "BERCI_RIGHI_A",
@@ -92,17 +93,6 @@ def _omega_array(omega_radps: ArrayLike) -> np.ndarray:
     return omega
 
 
-def _positive_scalar(name: str, value) -> float:
-    """Return ``value`` as float if it is a finite real scalar > 0, else raise InputError."""
-    if isinstance(value, bool) or np.ndim(value) != 0:
-        raise InputError(f"{name} must be a real scalar > 0, got {value!r}")
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a real scalar > 0, got {value!r}") from None
-    if not np.isfinite(out) or out <= 0.0:
-        raise InputError(f"{name} must be finite and > 0, got {out!r}")
-    return out
 
 
 def reduced_frequency(omega_radps: ArrayLike, semichord_m: float, airspeed_mps: float):
