@@ -14,7 +14,7 @@ Pipeline::
     modal_decomposition(A, B, G, C, D) -> ModalSystem          continuous, real block-diagonal
     discretize(modal_system, dt_s)     -> DiscreteModalSystem  exact ZOH, closed form per block
     simulate(discrete_system, u)       -> SimulationResult     batch, chunked, BLAS-bound
-    Stepper(discrete_system).step(u_k) -> y_k                  per step, allocation-free
+    Stepper(discrete_system).step(u_k) -> y_k                  per step (allocation-free with out=)
 
 Symbols
 -------
@@ -917,10 +917,10 @@ def simulate(system, u, z0=None, *, outputs=None, chunk_steps=DEFAULT_CHUNK_STEP
     alternatives (bench/bench_integrate.py):
     ``scipy.signal.lfilter`` per mode costs 2-3x more, packing included (it needs contiguous
     complex per-mode series, i.e. copies and a transposed layout). Splitting the scan over
-    ``scan_threads`` threads (numpy releases the GIL in its loops) pays only when BLAS itself
-    runs single-threaded, e.g. under ``flexgust_ros.simulation.blas_threads(1)`` on a shared
-    machine (measured: -10% for a whole run); with multi-threaded BLAS the OpenBLAS workers
-    still hold the cores between GEMMs and it costs ~+30%, hence the default of 1. Results are
+    ``scan_threads`` threads (numpy releases the GIL in its loops) only ever paid with BLAS
+    itself single-threaded (``flexgust_ros.simulation.blas_threads(1)``) on a loaded machine:
+    -10% for a whole run, +-0 on a quiet one; with multi-threaded BLAS it costs +10-30% (the
+    OpenBLAS workers still hold the cores between GEMMs), hence the default of 1. Results are
     bitwise reproducible run to run on a given machine for given ``chunk_steps`` and
     ``scan_threads`` (fixed operation order; BLAS with a fixed thread count); different
     ``scan_threads`` were also bitwise equal here, which numpy's elementwise loops make likely
