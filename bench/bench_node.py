@@ -6,8 +6,9 @@ wing/loads, gust/velocity, control_surfaces/state -- published every step, rerun
 1. ``fast``: time_mode fast, a listener in this process subscribed to odom and wing/loads;
    real-time factor = sim time / wall time over a fixed number of steps (target >= 20x).
    Also with the rerun file sink on, to show its cost.
-2. ``lockstep``: time_mode lockstep with ``flexgust_gla_controller`` in a third process; steps per
-   wall second (target >= 500).
+2. ``lockstep``: time_mode lockstep with ``flexgust_gla_controller`` (``use_sim_time`` true) in
+   another process, and no other subscriber to the state topics (this process reads /diagnostics
+   only); steps per wall second from the node's step counter (target >= 500).
 3. ``realtime``: time_mode realtime at 100 Hz; jitter of the publish period: the node's own
    step-start period (from /diagnostics, ``step_period_jitter_p99_ms``) and the arrival period of
    odom at this listener, p99 of |period - 10 ms| (target < 2 ms).
@@ -29,6 +30,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -75,8 +77,8 @@ class Node:
     def __init__(self, module, args, log):
         self.log_path = Path(log)
         self.f = open(self.log_path, 'w')
-        self.p = subprocess.Popen([sys.executable, '-m', module, '--ros-args', *args], env=env(), cwd=ROOT / 'bench',
-                                  stdout=self.f, stderr=subprocess.STDOUT)
+        self.p = subprocess.Popen([sys.executable, '-m', module, '--ros-args', *args], env=env(),
+                                  cwd=self.log_path.parent, stdout=self.f, stderr=subprocess.STDOUT)
         self.rss = []
 
     def wait_log(self, text, timeout):
@@ -122,7 +124,7 @@ def sim_args(**params):
 class Listener:
     """rclpy in this process: records arrival times of odom and the latest diagnostics."""
 
-    def __init__(self):
+    def __init__(self, state=True):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry
@@ -138,8 +140,10 @@ class Listener:
         self.odom = []  # (arrival monotonic, stamp ns)
         self.n_loads = 0
         self.diag = None
-        self.node.create_subscription(Odometry, 'odom', self._on_odom, qos)
-        self.node.create_subscription(Float64MultiArray, 'wing/loads', self._on_loads, qos)
+        if state:
+            self.node.create_subscription(Odometry, 'odom', self._on_odom, qos)
+            self.node.create_subscription(Float64MultiArray, 'wing/loads', self._on_loads, qos)
+        self.diag_history = []  # (arrival, values)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
@@ -162,6 +166,7 @@ class Listener:
         for s in m.status:
             if s.name == 'flexgust_sim: simulator':
                 self.diag = {kv.key: kv.value for kv in s.values}
+                self.diag_history.append((time.monotonic(), self.diag))
 
     def reset(self):
         self.odom = []
@@ -226,7 +231,9 @@ def run_fast(lis, steps, rerun, tmp):
         node.stop()
 
 
-def run_lockstep(lis, steps, tmp):
+def run_lockstep(steps, tmp):
+    """Only the simulator and the controller touch the state topics; this process reads /diagnostics."""
+    lis = Listener(state=False)
     gla = Node('flexgust_ros.ros.gla_controller', ['--params-file', str(GLA_YAML)], tmp / 'gla.log')
     node = Node('flexgust_ros.ros.node', sim_args(time_mode='lockstep', gust__model='non_uniform',
                                                    rerun__mode='off', lockstep_timeout_s=1.0,
@@ -236,13 +243,15 @@ def run_lockstep(lis, steps, tmp):
         assert node.wait_log('ready in', STARTUP_S), node.log_path.read_text()
         node.sample()
         assert node.wait_log('controller connected', 60), node.log_path.read_text()
-        lis.reset()
-        ok = wait(lambda: len(lis.odom) >= steps, 600, node)
-        t = np.array([a for a, _ in lis.odom])
-        rate = (len(t) - 1) / (t[-1] - t[0]) if len(t) > 1 else 0.0
-        d = lis.diag or {}
+        wait(lambda: lis.diag is not None and int(lis.diag['steps']) > 200, 60, node)
+        first = lis.diag_history[-1]
+        ok = wait(lambda: int(lis.diag['steps']) - int(first[1]['steps']) >= steps, 600, node)
+        last = lis.diag_history[-1]
+        n = int(last[1]['steps']) - int(first[1]['steps'])
+        rate = n / (last[0] - first[0]) if last[0] > first[0] else 0.0
+        d = last[1]
         node.sample()
-        return {'case': 'lockstep', 'completed': ok, 'steps_received': len(t), 'steps_per_s': rate,
+        return {'case': 'lockstep', 'completed': ok, 'steps': n, 'steps_per_s': rate,
                 'lockstep_timeouts': int(d.get('lockstep_timeouts', -1)),
                 'lockstep_wait_mean_ms': float(d.get('lockstep_wait_mean_ms', 'nan')),
                 'step_time_mean_ms': float(d.get('step_time_mean_ms', 'nan')),
@@ -250,6 +259,7 @@ def run_lockstep(lis, steps, tmp):
     finally:
         node.stop()
         gla.stop()
+        lis.close()
 
 
 def run_realtime(lis, seconds, tmp):
@@ -281,15 +291,19 @@ def run_realtime(lis, seconds, tmp):
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     quick = '--quick' in argv
-    tmp = ROOT / 'bench' / '_node_logs'
-    tmp.mkdir(exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix='flexgust_bench_node_'))  # node logs and the .rrd of the rerun case
+    print(f'node logs in {tmp}')
     load0 = loadavg()
-    lis = Listener()
     results = []
+    lis = Listener()
     try:
         results.append(run_fast(lis, 6000 if quick else 30000, False, tmp))
         results.append(run_fast(lis, 6000 if quick else 20000, True, tmp))
-        results.append(run_lockstep(lis, 2000 if quick else 10000, tmp))
+    finally:
+        lis.close()
+    results.append(run_lockstep(2000 if quick else 10000, tmp))
+    lis = Listener()
+    try:
         results.append(run_realtime(lis, 20 if quick else 60, tmp))
     finally:
         lis.close()
@@ -297,6 +311,7 @@ def main(argv=None):
     print(f'load average (1, 5, 15 min) at start {load0}, at end {load1}; {os.cpu_count()} CPUs')
     for r in results:
         rss = r.pop('rss_mb')
+        r['rss_mb_series'] = [round(x, 1) for x in rss[::max(1, len(rss) // 20)]]
         r['rss_mb_ready'] = rss[0] if rss else None
         r['rss_mb_max'] = max(rss) if rss else None
         r['rss_mb_last'] = rss[-1] if rss else None

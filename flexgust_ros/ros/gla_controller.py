@@ -55,8 +55,14 @@ TOPIC_ODOM = 'odom'
 TOPIC_TRIM = 'control_surfaces/trim'
 TOPIC_COMMAND = 'control_surfaces/command'
 
-STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+#: state subscriptions: best effort (REP 2003 consumer side).  A reliable reader that stalls (a
+#: stopped or overloaded controller) can make the simulator's reliable writers block on it; a
+#: best-effort reader never slows the simulator, and in lockstep it never has more than one sample
+#: per topic in flight, so nothing is lost on one host.
+STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE,
                        history=HistoryPolicy.KEEP_LAST)
+COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                         history=HistoryPolicy.KEEP_LAST)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
 _NS = 1_000_000_000
@@ -147,7 +153,7 @@ class GlaController(Node):
         self._answered_ns = None
         self._answer = None
         self.answers = 0
-        self._pub = self.create_publisher(JointState, TOPIC_COMMAND, STATE_QOS,
+        self._pub = self.create_publisher(JointState, TOPIC_COMMAND, COMMAND_QOS,
                                           event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
         self.create_subscription(Float64MultiArray, TOPIC_STATIONS, self._on_stations, LATCHED_QOS)
         self.create_subscription(JointState, TOPIC_TRIM, self._on_trim, LATCHED_QOS)

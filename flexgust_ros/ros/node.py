@@ -82,8 +82,10 @@ RMS_OUTPUTS = ('midspan_bending_moment', 'midspan_shear', 'tip_vz')
 RMS_BLOCK_S = 10.0
 #: [s] wall time a lockstep controller must have been connected before the first state is sent
 LOCKSTEP_SETTLE_S = 0.25
-#: options of the rerun sink: 3-D frames and spanwise plots thinned for a live stream, sent every 2 s
-RERUN_OPTIONS = {'rate_hz': 20.0, 'spanwise_rate_hz': 5.0, 'flush_every_s': 2.0}
+#: options of the rerun sink: 3-D frames (10 per simulated second) and spanwise plots (2 per s)
+#: thinned for a live stream, sent every 5 s of simulation time (~140 us per step here, vs ~250 us
+#: at 20 frames/s sent every 2 s)
+RERUN_OPTIONS = {'rate_hz': 10.0, 'spanwise_rate_hz': 2.0, 'flush_every_s': 5.0}
 #: [s] wall time the fast mode steps before it lets the executor process commands and services
 FAST_TURN_S = 0.002
 #: [s] throttle of the warnings about rejected or clamped commands
@@ -481,12 +483,13 @@ class CommandState:
 class BatchRms:
     """Time-domain RMS of some outputs about their sample mean, with a batch-means standard error.
 
-    The record is cut into consecutive blocks of ``block_steps`` steps.  The variance estimate is
-    the mean of the block variances (about each block's mean; the complete blocks only once there are
-    two, else the whole record so far), and its standard error is std(block variances) / sqrt(n_blocks).
-    The standard error of the RMS follows from d(sqrt v) = dv / (2 sqrt v).  Blocks much longer than
-    the correlation time make the block variances nearly independent (the batch-means method); with
-    10 s blocks that holds for the structural and short-period response, not for the phugoid.
+    The RMS is the standard deviation of the whole record.  For its uncertainty the record is cut
+    into consecutive blocks of ``block_steps`` steps; with the record mean m, each complete block b
+    gives the mean square deviation v_b = mean_b((y - m)^2), the variance estimate is (close to) the
+    mean of the v_b, and its standard error is std(v_b) / sqrt(n_blocks) (batch means: blocks much
+    longer than the correlation time are nearly independent).  The RMS error follows from
+    d(sqrt v) = dv / (2 sqrt v).  With 10 s blocks that holds for the structural and short-period
+    response, less so for the lightly damped phugoid (the error is then optimistic).
     """
 
     def __init__(self, n, block_steps):
@@ -501,7 +504,7 @@ class BatchRms:
         self.block_sum = np.zeros(self.n)
         self.block_sq = np.zeros(self.n)
         self.block_count = 0
-        self.block_vars = []
+        self.blocks = []  # (sum, sum of squares) of each complete block
 
     def add(self, y):
         self.count += 1
@@ -511,8 +514,7 @@ class BatchRms:
         self.block_sq += y * y
         self.block_count += 1
         if self.block_count == self.block_steps:
-            m = self.block_sum / self.block_count
-            self.block_vars.append(np.maximum(self.block_sq / self.block_count - m * m, 0.0))
+            self.blocks.append((self.block_sum.copy(), self.block_sq.copy()))
             self.block_sum[:] = 0.0
             self.block_sq[:] = 0.0
             self.block_count = 0
@@ -521,15 +523,15 @@ class BatchRms:
         """(rms, rms standard error or None, n_blocks); rms is None before two samples."""
         if self.count < 2:
             return None, None, 0
-        nb = len(self.block_vars)
-        if nb >= 2:
-            bv = np.array(self.block_vars)
-            var = bv.mean(axis=0)
-            se_var = bv.std(axis=0, ddof=1) / math.sqrt(nb)
-            rms = np.sqrt(var)
-            return rms, se_var / np.maximum(2 * rms, 1e-300), nb
         m = self.total_sum / self.count
-        return np.sqrt(np.maximum(self.total_sq / self.count - m * m, 0.0)), None, nb
+        rms = np.sqrt(np.maximum(self.total_sq / self.count - m * m, 0.0))
+        nb = len(self.blocks)
+        if nb < 2:
+            return rms, None, nb
+        k = self.block_steps
+        v = np.array([sq / k - 2.0 * m * sm / k + m * m for sm, sq in self.blocks])  # mean_b((y - m)^2)
+        se_var = v.std(axis=0, ddof=1) / math.sqrt(nb)
+        return rms, se_var / np.maximum(2.0 * rms, 1e-300), nb
 
 
 class WindowStats:
@@ -547,7 +549,7 @@ class WindowStats:
         self.waits = 0
         self.wait_sum = 0.0
         self.wait_max = 0.0
-        self.periods = []
+        self.periods = collections.deque(maxlen=100_000)  # bounded also with diagnostics off
         self.last_start = None
 
 
@@ -571,6 +573,7 @@ class FlexgustNode(Node):
         self._time_mode = self._p('time_mode')
         self._dt_s = self._p('dt_s')
         self._dt_ns = int(round(self._dt_s * _NS))
+        self._cache_live()
         settings = self._settings()
         self.get_logger().info(
             f'aircraft {self._base_aircraft.name!r} from {settings.aircraft_path}; centre pod '
@@ -658,6 +661,7 @@ class FlexgustNode(Node):
         """post-set callback: live parameters act now, 'retrim' ones wait for the retrim service."""
         if not hasattr(self, '_sim'):
             return  # still declaring
+        self._cache_live()
         for prm in params:
             spec = self._specs.get(prm.name)
             if spec is None:
@@ -738,11 +742,8 @@ class FlexgustNode(Node):
         sim = self._sim
         lay = sim.gust_system.layout
         self._msgs = cv.StateMessages(self._surface_names, lay.n_sides, sim.gust_system.n_strips)
-        geo = self._base_aircraft.structure
-        half, dl = 0.5 * geo.beam_length_m, geo.element_length_m
-        pod_nodes = [int(round((p.beam_station_m + half) / dl)) for p in self._base_aircraft.pods]
-        self._markers = cv.WingMarkers(sim.trim_shape_m.shape[0], pod_nodes,
-                                       [p.hang_below_m for p in self._base_aircraft.pods], sim.gust_system.n_strips)
+        self._markers = cv.WingMarkers(sim.trim_shape_m.shape[0], sim.pod_nodes, sim.pod_hang_m,
+                                       sim.gust_system.n_strips)
 
     def _make_rate_timers(self):
         for t in (self._markers_timer, self._diag_timer):
@@ -822,7 +823,7 @@ class FlexgustNode(Node):
         w.last_start = start
         sim = self._sim
         t_ns = self._k * self._dt_ns
-        deflection, thrust = self._cmd.effective(t_ns, int(self._p('command_timeout_s') * _NS))
+        deflection, thrust = self._cmd.effective(t_ns, self._live['command_timeout_ns'])
         sim.command(deflection)
         if self._thrust_version != self._cmd.thrust_version:
             sim.thrust_n = thrust.copy()  # the simulator's settable per-motor thrust [N]
@@ -869,8 +870,14 @@ class FlexgustNode(Node):
             self._close_sink()
 
     def _reached_end(self):
-        n, d = self._p('max_steps'), self._p('duration_s')
+        n, d = self._live['max_steps'], self._live['duration_s']
         return (n > 0 and self._k >= n) or (d > 0 and self._k * self._dt_s >= d - 1e-9 * self._dt_s)
+
+    def _cache_live(self):
+        """Per-step parameters read once per set, not once per step."""
+        self._live = {'command_timeout_ns': int(self._p('command_timeout_s') * _NS),
+                      'max_steps': self._p('max_steps'), 'duration_s': self._p('duration_s'),
+                      'thrust_max_n': self._p('thrust_max_n')}
 
     def _finish(self):
         self._halt()
@@ -988,7 +995,7 @@ class FlexgustNode(Node):
             self.get_logger().warning(f'{TOPIC_THRUST}: command rejected ({exc.reason}): {exc}',
                                       throttle_duration_sec=WARN_THROTTLE_S)
             return
-        if self._cmd.set_thrust(values, self._now_ns(), self._p('thrust_max_n')):
+        if self._cmd.set_thrust(values, self._now_ns(), self._live['thrust_max_n']):
             self.get_logger().warning(f'{TOPIC_THRUST}: thrust clamped to [0, {self._p("thrust_max_n"):g}] N',
                                       throttle_duration_sec=WARN_THROTTLE_S)
 
@@ -1128,8 +1135,9 @@ class FlexgustNode(Node):
         doc.update({'outputs': outputs, 'stability': stability_summary(built.sim.modes),
                     'analysis_wall_s': wall, 'time_domain_blocks': nb,
                     'block_s': self._rms.block_steps * self._dt_s,
-                    'uncertainty': 'batch means: standard error of the mean of the block variances, '
-                                   'se_rms = se_var / (2 rms), ratio_se = se_rms / predicted_rms'})
+                    'uncertainty': 'batch means: blocks of block_s; se_var = std of the blocks\' mean square '
+                                   'deviations from the record mean / sqrt(blocks); se_rms = se_var / (2 rms); '
+                                   'ratio_standard_error = se_rms / predicted_rms'})
         response.success = True
         response.message = json.dumps(doc)
         return response
@@ -1240,7 +1248,12 @@ def main(args=None):
         node = FlexgustNode()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin_until_future_complete(node.finished)
+        # spin_once in a loop, not spin_until_future_complete: in rclpy 7.1 that adds a done
+        # callback to the future on every executor turn, so memory grows until the future is done
+        # (25 MB per 100 000 turns measured)
+        node.finished.add_done_callback(lambda _: executor.wake())
+        while rclpy.ok() and not node.finished.done():
+            executor.spin_once()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (StartupError, FlexgustError) as exc:

@@ -1,0 +1,238 @@
+"""Lockstep: flexgust_node and flexgust_gla_controller in two processes close the loop.
+
+One simulator (non-uniform turbulence, seed 5) and one controller process for the module.  Runs are
+separated with pause + reset (t back to 0, same seed): open loop (controller answering with trim),
+closed loop, open loop again.  The two open-loop runs must be identical, the closed loop must lower
+the midspan bending-moment RMS.  Then the controller is stopped (SIGSTOP) to see the timeouts.
+"""
+from __future__ import annotations
+
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from test_node_helpers import (STARTUP_S, Ros, alarm_timeout, diag_values, module_domain_id,  # noqa: F401
+                               per_test_timeout, require_rclpy, ros_env_for, start_gla, start_sim, timeout,
+                               wait_until)
+
+TEST_TIMEOUT_S = 120.0
+SEED = 5
+DT_S = 0.01
+N_RUN = 3000  # steps per run (30 s of flight)
+SKIP = 200  # steps of start-up transient left out of the RMS
+LOCKSTEP_TIMEOUT_S = 2.0  # generous while the runs must be deterministic
+COMMAND_TIMEOUT_S = 0.2
+#: while the controller is stopped: a step per 0.15 s, trim after 5 held steps
+LOCKSTEP_TIMEOUT_STOPPED_S = 0.15
+COMMAND_TIMEOUT_STOPPED_S = 0.05
+
+
+@pytest.fixture(scope='module')
+def loop(tmp_path_factory):
+    require_rclpy()
+    from nav_msgs.msg import Odometry
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    tmp = tmp_path_factory.mktemp('lockstep')
+    domain = module_domain_id()
+    env = ros_env_for(domain)
+    with alarm_timeout(STARTUP_S + 60, 'lockstep fixture'):
+        sim = start_sim(env, tmp, time_mode='lockstep', dt_s=DT_S, gust__model='non_uniform', gust__seed=SEED,
+                        lockstep_timeout_s=LOCKSTEP_TIMEOUT_S, command_timeout_s=COMMAND_TIMEOUT_S, start_paused=True,
+                        rerun__mode='file', rerun__path=str(tmp / 'lockstep.rrd'), markers_rate_hz=0.0,
+                        diagnostics_rate_hz=4.0)
+        gla = start_gla(env, tmp, enabled=False)
+        ros = Ros(domain)
+        rec = {
+            'clock': ros.record(Clock, '/clock', keep=20000),
+            'odom': ros.record(Odometry, 'odom', keep=20000),
+            'loads': ros.record(Float64MultiArray, 'wing/loads', keep=20000),
+            'surfaces': ros.record(JointState, 'control_surfaces/state', keep=20000),
+            'commands': ros.record(JointState, 'control_surfaces/command', keep=20000),
+            'diag': ros.record(DiagnosticArray, '/diagnostics', keep=50),
+            'trim': ros.record(JointState, 'control_surfaces/trim', QoSProfile(
+                depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)),
+        }
+        assert sim.wait_for_log('ready in', STARTUP_S), sim.log()
+        assert gla.wait_for_log('gain', 30), gla.log()
+        assert wait_until(lambda: ros.node.count_publishers('/odom') > 0, 20)
+    state = {'sim': sim, 'gla': gla, 'ros': ros, 'rec': rec, 'runs': {}, 'rrd': tmp / 'lockstep.rrd'}
+    yield state
+    ros.close()
+    gla.stop()
+    sim.stop()
+
+
+def _quiet(rec, timeout_s=10.0, settle_s=0.4):
+    """Wait until no state message arrived for ``settle_s``."""
+    def quiet():
+        last = rec['odom'][-1][0] if rec['odom'] else 0.0
+        return time.monotonic() - last > settle_s
+    return wait_until(quiet, timeout_s)
+
+
+def _run(loop, enabled):
+    """Pause, reset to t = 0, set the controller, run N_RUN lockstep steps; returns the recorded run."""
+    from std_srvs.srv import SetBool, Trigger
+
+    ros, rec = loop['ros'], loop['rec']
+    assert ros.call(SetBool, '/pause', SetBool.Request(data=True)).success
+    assert _quiet(rec)
+    res = ros.set_parameters('flexgust_gla_controller', {'enabled': enabled})
+    assert res is not None and res[0].successful
+    for key, v in rec.items():
+        if key != 'trim':  # latched: sent once
+            with ros.lock:
+                v.clear()
+    res = ros.call(Trigger, '/reset', Trigger.Request(), timeout=60)
+    assert res is not None and res.success, res
+    t0 = time.monotonic()
+    assert ros.call(SetBool, '/pause', SetBool.Request(data=False)).success
+    assert wait_until(lambda: len(rec['odom']) >= N_RUN and len(rec['loads']) >= N_RUN, 90), len(rec['odom'])
+    wall = time.monotonic() - t0
+    assert ros.call(SetBool, '/pause', SetBool.Request(data=True)).success
+    assert _quiet(rec)
+    from flexgust_ros.ros.conversions import loads_from_msg, stamp_ns
+
+    odom = [m for _, m in rec['odom'][:N_RUN]]
+    run = {
+        'stamps': np.array([stamp_ns(m.header.stamp) for m in odom]),
+        'loads': np.array([loads_from_msg(m) for _, m in rec['loads'][:N_RUN]]),
+        'twist': np.array([[m.twist.twist.linear.z, m.twist.twist.angular.y] for m in odom]),
+        'flaps': np.array([list(m.position) for _, m in rec['surfaces'][:N_RUN]]),
+        'command_stamps': [stamp_ns(m.header.stamp) for _, m in rec['commands']],
+        'diag': diag_values(rec['diag'][-1][1]),
+        'steps_per_s': N_RUN / wall,
+    }
+    return run
+
+
+def _m2(run):
+    from flexgust_ros.ros.conversions import LOAD_QUANTITIES
+
+    # station of M2@16r in the loads layout: node 16, right side (see wing/stations)
+    return run['loads'][:, 30, LOAD_QUANTITIES.index('M2')]
+
+
+@timeout(150)
+def test_lockstep_closes_the_loop_deterministically(loop):
+    """Given the same seed and the same (trim) commands, two lockstep runs after a reset are
+    identical; every step was answered with the stamp of the state it answers."""
+    a = _run(loop, enabled=False)
+    b = _run(loop, enabled=False)
+    loop['runs']['open'] = a
+    for run in (a, b):
+        assert np.array_equal(run['stamps'], np.arange(N_RUN) * int(DT_S * 1e9))
+        assert set(run['stamps'].tolist()) <= set(run['command_stamps'])  # each state answered
+        assert int(run['diag']['lockstep_timeouts']) == 0, run['diag']
+    assert np.array_equal(a['loads'], b['loads'])
+    assert np.array_equal(a['twist'], b['twist'])
+    print(f"\nlockstep: {a['steps_per_s']:.0f} and {b['steps_per_s']:.0f} steps/s "
+          'with the controller in another process')
+
+
+@timeout(100)
+def test_gla_controller_reduces_the_midspan_bending_moment(loop):
+    """Same seed, open loop vs closed loop: the controller lowers the RMS of M2@16r (about its mean,
+    after the first 2 s), at a modest flap activity."""
+    if 'open' not in loop['runs']:
+        loop['runs']['open'] = _run(loop, enabled=False)
+    a = loop['runs']['open']
+    c = _run(loop, enabled=True)
+    assert int(c['diag']['lockstep_timeouts']) == 0, c['diag']
+    m_open, m_closed = _m2(a)[SKIP:], _m2(c)[SKIP:]
+    rms_open, rms_closed = m_open.std(), m_closed.std()
+    outer = c['flaps'][SKIP:, 0]  # flap_left_outer
+    inner = c['flaps'][SKIP:, 2]  # flap_left_inner
+    flap_rms = math.degrees((outer - outer.mean()).std())
+    flap_rate_rms = math.degrees(np.diff(outer).std() / DT_S)
+    reduction = 1.0 - rms_closed / rms_open
+    trim = loop['rec']['trim'][-1][1].position
+    print(f'\nGLA: M2@16r RMS {rms_open:.1f} -> {rms_closed:.1f} N m ({100 * reduction:.1f} % lower); outer flap RMS '
+          f'{flap_rms:.2f} deg, rate RMS {flap_rate_rms:.2f} deg/s, '
+          f'peak {math.degrees(np.abs(outer - trim[0]).max()):.2f}'
+          f' deg from trim; inner flap RMS {math.degrees(inner.std()):.2f} deg')
+    assert reduction > 0.15
+    assert flap_rms < 5.0 and flap_rate_rms < 30.0
+    # the symmetric law: both outer flaps move together, the inner ones opposite
+    np.testing.assert_allclose(c['flaps'][:, 0], c['flaps'][:, 5], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(c['flaps'][:, 2], c['flaps'][:, 3], rtol=0, atol=1e-12)
+
+
+@timeout(90)
+def test_a_silent_controller_gets_timeouts_then_trim(loop):
+    """Given the controller stopped (SIGSTOP), the simulator steps once per lockstep timeout with the
+    last command held, counts each timeout, and falls back to trim after command_timeout_s of sim
+    time; a command with a stamp other than t_k is stored but does not release a step.  When the
+    controller resumes, the loop closes again."""
+    from sensor_msgs.msg import JointState
+    from std_srvs.srv import SetBool
+
+    ros, rec, gla = loop['ros'], loop['rec'], loop['gla']
+    res = ros.set_parameters('flexgust_sim', {'lockstep_timeout_s': LOCKSTEP_TIMEOUT_STOPPED_S,
+                                              'command_timeout_s': COMMAND_TIMEOUT_STOPPED_S})
+    assert res is not None and res[0].successful, res
+    assert ros.set_parameters('flexgust_gla_controller', {'enabled': True})[0].successful
+    pub = ros.node.create_publisher(JointState, 'control_surfaces/command', 10)
+    i = 1  # flap_left_mid: the controller does not move it
+    trim = rec['trim'][-1][1].position[i]
+    assert ros.call(SetBool, '/pause', SetBool.Request(data=False)).success
+    try:
+        n_start = len(rec['odom'])
+        assert wait_until(lambda: len(rec['odom']) > n_start + 200, 30)  # the loop runs again
+        before = diag_values(rec['diag'][-1][1])
+        gla.popen.send_signal(signal.SIGSTOP)
+        time.sleep(0.2)
+        n0 = len(rec['clock'])
+        s0 = len(rec['surfaces'])
+        t0 = time.monotonic()
+        pub.publish(JointState(name=['flap_left_mid'], position=[trim + 0.05]))  # stamp 0: not the awaited one
+        time.sleep(3.0)
+        stepped = len(rec['clock']) - n0
+        wall = time.monotonic() - t0
+        # one step per timeout instead of hundreds per second
+        expected = wall / LOCKSTEP_TIMEOUT_STOPPED_S
+        assert 0.4 * expected <= stepped <= 1.5 * expected + 3, (stepped, expected, diag_values(rec['diag'][-1][1]))
+        assert wait_until(lambda: int(diag_values(rec['diag'][-1][1])['lockstep_timeouts'])
+                          >= int(before['lockstep_timeouts']) + 0.4 * expected, 5)
+        d = diag_values(rec['diag'][-1][1])
+        assert int(d['lockstep_stamp_mismatch']) > int(before['lockstep_stamp_mismatch'])
+        assert int(d['commands.stale_fallback']) > int(before['commands.stale_fallback'])
+        # held (it reached the commanded value), then back at trim once stale
+        seen = [m.position[i] for _, m in rec['surfaces'][s0:]]
+        k_hold = [k for k, v in enumerate(seen) if math.isclose(v, trim + 0.05, abs_tol=1e-12)]
+        assert k_hold, seen[:10]
+        assert math.isclose(seen[-1], trim, abs_tol=1e-12), seen[-5:]
+        assert k_hold[-1] < len(seen) - 1  # held for a while, then released to trim
+    finally:
+        gla.popen.send_signal(signal.SIGCONT)
+    # resumed: the steps come fast again and the timeouts stop growing
+    n1 = len(rec['clock'])
+    assert wait_until(lambda: len(rec['clock']) > n1 + 300, 20), (
+        len(rec['clock']) - n1, diag_values(rec['diag'][-1][1]), gla.log()[-2000:],
+        [(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in rec['commands'][-5:]],
+        [(m.clock.sec, m.clock.nanosec) for _, m in rec['clock'][-5:]])
+    time.sleep(0.6)
+    t_a = int(diag_values(rec['diag'][-1][1])['lockstep_timeouts'])
+    n2 = len(rec['clock'])
+    time.sleep(1.0)
+    assert len(rec['clock']) - n2 > 100
+    assert int(diag_values(rec['diag'][-1][1])['lockstep_timeouts']) - t_a <= 2
+
+
+@timeout(60)
+def test_sigterm_and_sigint_exit_zero_and_the_recording_is_valid(loop):
+    from flexgust_ros.recording.rerun_sink import read_entity
+
+    assert loop['sim'].stop(signal.SIGTERM) == 0, loop['sim'].log()
+    assert loop['gla'].stop(signal.SIGINT) == 0, loop['gla'].log()
+    t, cols = read_entity(loop['rrd'], '/loads/bending_moment')
+    assert t.size > 1000 and cols
+    assert 'Traceback' not in loop['sim'].log() + loop['gla'].log()
