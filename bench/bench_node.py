@@ -5,7 +5,8 @@ wing/loads, gust/velocity, control_surfaces/state -- published every step, rerun
 
 1. ``fast``: time_mode fast, a listener in this process subscribed to odom and wing/loads;
    real-time factor = sim time / wall time over a fixed number of steps (target >= 20x).
-   Also with the rerun file sink on, to show its cost.
+   Also with the rerun file sink on, to show its cost.  The full run (not ``--quick``) steps one hour
+   of simulated flight (360 000 steps) without rerun, for the RSS series (target < 1.5 GB, flat).
 2. ``lockstep``: time_mode lockstep with ``flexgust_gla_controller`` (``use_sim_time`` true) in
    another process, and no other subscriber to the state topics (this process reads /diagnostics
    only); steps per wall second from the node's step counter (target >= 500).
@@ -297,7 +298,7 @@ def main(argv=None):
     results = []
     lis = Listener()
     try:
-        results.append(run_fast(lis, 6000 if quick else 30000, False, tmp))
+        results.append(run_fast(lis, 6000 if quick else 360_000, False, tmp))  # full: one hour of flight (memory)
         results.append(run_fast(lis, 6000 if quick else 20000, True, tmp))
     finally:
         lis.close()

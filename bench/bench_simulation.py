@@ -25,6 +25,7 @@ Writes ``bench/results_simulation.json``.  Run: ``.venv/bin/python bench/bench_s
 (about 5 minutes on a loaded 2-core machine).  Not a test.
 """
 
+import contextlib
 import json
 import os
 import platform
@@ -103,17 +104,24 @@ def bench_dlsim(sim, batch_s_per_hour):
     u = np.zeros((DLSIM_STEPS, d.n_inputs))
     u[:, sim.gust_system.input_slices["gust"]] = sim.stream.next(DLSIM_STEPS)
     system = (d.Phi, d.Gamma, d.C[all_rows], d.D[all_rows], d.dt_s)
-    with blas_threads(1):
-        t0 = time.perf_counter()
-        _, y_dlsim, _ = dlsim(system, u)
-        dl = time.perf_counter() - t0
-        from flexgust_ros.analysis import integrate
+    # the batch uses two threads (scan | output products); dlsim is timed with one BLAS thread and
+    # with the default count, and the faster of the two is the baseline
+    walls = {}
+    for label, threads in (("one_blas_thread", 1), ("default_blas_threads", None)):
+        with blas_threads(threads) if threads else contextlib.nullcontext():
+            t0 = time.perf_counter()
+            _, y_dlsim, _ = dlsim(system, u)
+            walls[label] = time.perf_counter() - t0
+    dl = min(walls.values())
+    from flexgust_ros.analysis import integrate
 
+    with blas_threads(1):
         y = integrate.simulate(d, u, outputs=all_rows).y
     per_hour = dl * HOUR_STEPS / DLSIM_STEPS
-    return {"steps_timed": DLSIM_STEPS, "wall_s": dl, "scaled_to_one_hour_s": per_hour,
-            "note": f"dlsim timed on {DLSIM_STEPS} steps and scaled linearly to {HOUR_STEPS}; one BLAS thread; "
-                    f"same discrete system (dense Phi {d.n_states}x{d.n_states}) and all {all_rows.size} output rows",
+    return {"steps_timed": DLSIM_STEPS, "wall_s": dl, "wall_s_by_threads": walls, "scaled_to_one_hour_s": per_hour,
+            "note": f"dlsim timed on {DLSIM_STEPS} steps and scaled linearly to {HOUR_STEPS}; the faster of one "
+                    f"and the default BLAS threads; same discrete system (dense Phi {d.n_states}x{d.n_states}) "
+                    f"and all {all_rows.size} output rows",
             "n_output_rows_dlsim": int(all_rows.size), "n_output_rows_batch": int(rows.size),
             "max_relative_difference": float(np.abs(y_dlsim - y).max() / np.abs(y).max()),
             "speedup": per_hour / batch_s_per_hour}

@@ -46,9 +46,10 @@ that reads them every step pays for them and one that does not, does not.  The b
 (:meth:`GustSimulation.run`) evaluates loads, rigid-body rows and vertical velocities at every step,
 and the shape at every ``shape_stride``-th step.
 
-Threads: on a machine whose cores are shared, OpenBLAS's worker threads cost more than they
-give for these sizes; :class:`blas_threads` (1) around a run is what ``flexgust simulate`` and the
-benchmarks use (bench/bench_simulation.py).
+Threads: the batch pipelines two threads (the output products and their post-processing of one
+chunk on a worker while the next chunk's gust is made and scanned); OpenBLAS's own threads then
+only compete with it, so :class:`blas_threads` (1) around a run is what ``flexgust simulate`` and
+the benchmarks use (bench/bench_simulation.py).
 
 Statistics
 ----------
@@ -68,6 +69,7 @@ import math
 import os
 import tempfile
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -777,9 +779,10 @@ class blas_threads:
 
     On a machine whose cores are shared with other processes, OpenBLAS's threads wait for each
     other: measured here (2 cores, load 4-6), a (100 x 415)(415 x 240) product took 48 ms with 2
-    threads and 0.4 ms with 1, and a batch hour of simulation 2-3x longer.  The batch already runs
-    its scan in two Python threads (:mod:`flexgust_ros.analysis.integrate`).  Does nothing if no
-    OpenBLAS is found; restores the previous counts on exit.
+    threads and 0.4 ms with 1, and a batch hour of simulation 2-3x longer.  The batch uses the
+    second core itself: its output products and post-processing run on a worker thread while the
+    next chunk is scanned (:class:`flexgust_ros.analysis.integrate.ChunkPropagator`).  Does
+    nothing if no OpenBLAS is found; restores the previous counts on exit.
     """
 
     def __init__(self, n=1):
@@ -1059,48 +1062,71 @@ class GustSimulation:
             raise InputError(f"number of steps {n_steps!r}: expected a positive integer")
         return int(n_steps)
 
-    def _chunks(self, n_steps, rows, chunk_steps=BATCH_CHUNK_STEPS, progress=None):
-        """Advance ``n_steps`` open loop (held command) in chunks; yields per chunk
-        ``(k0, n, controls, gust, y, attitude, position)`` with ``y`` the output rows ``rows`` (the
-        rigid rows are always evaluated first, for the attitude and position)."""
+    def _chunks(self, n_steps, rows, post, chunk_steps=BATCH_CHUNK_STEPS, progress=None):
+        """Advance ``n_steps`` open loop (held command) in chunks; yields ``post(k0, n, controls, gust,
+        rigid, y, attitude, position)`` of every chunk, ``y`` the output rows ``rows`` (the rigid rows
+        are always evaluated, first, for the attitude and position).
+
+        Pipelined by one chunk: the output product of chunk c and ``post`` run on the propagator's
+        worker thread (in chunk order) while this thread makes chunk c + 1's gust and scans it
+        (:class:`integrate.ChunkPropagator`; the same values as the sequential order).  ``y`` is a
+        view of a buffer reused two chunks later: ``post`` copies what it keeps.
+        """
         sl = self._slices
         rows = np.concatenate([self._rigid_rows, np.asarray(rows, dtype=int)])
         n_r = self._rigid_rows.size
-        done = 0
-        z = self.stepper.state
-        u = None
-        while done < n_steps:
-            n = min(chunk_steps, n_steps - done)
-            u = np.empty((n, self.discrete.n_inputs))
-            ctrl = self._actuate_held(n)
-            u[:, sl["flap"]] = ctrl - self.trim_controls_rad
-            u[:, sl["thrust"]] = self.thrust_n - self.trim_thrust_n
-            g = self._take_gust(n)
-            u[:, sl["gust"]] = g
-            res = integrate.simulate(self.discrete, u, z0=z, outputs=rows)
-            z = res.z_final
-            y = res.y
+        chunk = min(int(chunk_steps), n_steps)
+        u = np.empty((chunk, self.discrete.n_inputs))
+        y_buffers = [np.empty((chunk, rows.size)) for _ in range(2)]
+
+        def job(y, k0, n, ctrl, g):
             r = self.trim_rigid + y[:, :n_r]
-            roll, pitch = _roll_pitch(r[:, 6], r[:, 7], r[:, 8])
-            # heading and position: forward Euler, as the per-step interface (the value at step k
-            # uses the rates up to step k - 1)
-            hd0, _ = _rigid_rates(r, roll, pitch, 0.0)
-            heading = self.heading_rad + self.dt_s * np.concatenate([[0.0], np.cumsum(hd0)[:-1]])
-            _, dp = _rigid_rates(r, roll, pitch, heading)
-            att = np.column_stack([roll, pitch, heading])
-            pos = self.position_m + self.dt_s * np.vstack([np.zeros(3), np.cumsum(dp, axis=0)[:-1]])
-            self.heading_rad = float(heading[-1] + self.dt_s * hd0[-1])
-            self.position_m = pos[-1] + self.dt_s * dp[-1]
-            k0 = self.k
-            self.k += n
-            done += n
-            yield k0, n, ctrl, g, r, y[:, n_r:], att, pos
-            if progress is not None:
-                progress(done, n_steps)
+            att, pos = self._integrate_attitude(r)
+            return post(k0, n, ctrl, g, r, y[:, n_r:], att, pos)
+
+        queued = None  # (steps done after it, future) of the chunk whose outputs are being computed
+        done = c = 0
+        with integrate.ChunkPropagator(self.discrete, self.stepper.state, outputs=rows, chunk_steps=chunk,
+                                       overlap_outputs=n_steps > chunk) as prop:
+            while done < n_steps or queued is not None:
+                ahead = None
+                if done < n_steps:
+                    n = min(chunk, n_steps - done)
+                    ctrl = self._actuate_held(n)
+                    u[:n, sl["flap"]] = ctrl - self.trim_controls_rad
+                    u[:n, sl["thrust"]] = self.thrust_n - self.trim_thrust_n
+                    g = self._take_gust(n)
+                    u[:n, sl["gust"]] = g
+                    fut = prop.submit(u[:n], out=y_buffers[c % 2][:n], checked=True,
+                                      then=partial(job, k0=self.k + done, n=n, ctrl=ctrl, g=g))
+                    done += n
+                    c += 1
+                    ahead = (done, fut)
+                if queued is not None:
+                    yield queued[1].result()
+                    if progress is not None:
+                        progress(queued[0], n_steps)
+                queued = ahead
+            z = prop.state
+        self.k += n_steps
         self.stepper.reset(z)
-        self._u[:] = u[-1]
+        self._u[:] = u[(n_steps - 1) % chunk]
         self._controls_view = self._frozen(self.controls_rad)
         self._settled = bool(np.array_equal(self.controls_rad, self.command_rad))
+
+    def _integrate_attitude(self, r):
+        """Attitude and position over a chunk of rigid-body rows ``r``, continuing the run's heading
+        and position (forward Euler, as the per-step interface: the value at step k uses the rates
+        up to step k - 1)."""
+        roll, pitch = _roll_pitch(r[:, 6], r[:, 7], r[:, 8])
+        hd0, _ = _rigid_rates(r, roll, pitch, 0.0)
+        heading = self.heading_rad + self.dt_s * np.concatenate([[0.0], np.cumsum(hd0)[:-1]])
+        _, dp = _rigid_rates(r, roll, pitch, heading)
+        att = np.column_stack([roll, pitch, heading])
+        pos = self.position_m + self.dt_s * np.vstack([np.zeros(3), np.cumsum(dp, axis=0)[:-1]])
+        self.heading_rad = float(heading[-1] + self.dt_s * hd0[-1])
+        self.position_m = pos[-1] + self.dt_s * dp[-1]
+        return att, pos
 
     def run(self, n_steps, progress=None, *, shape_stride=0, keep=True, on_chunk=None):
         """Open-loop batch run of ``n_steps`` with the current (held) command, from the current state.
@@ -1142,8 +1168,10 @@ class GustSimulation:
             if shape_stride:
                 shape_rows = np.flatnonzero((self.k + np.arange(n_steps)) % shape_stride == 0)
                 full["shape"] = np.empty((shape_rows.size, n_vz, 3))
-        a = 0
-        for k0, n, ctrl, g, r, y, att, pos in self._chunks(n_steps, rows, progress=progress):
+        k_start = self.k
+
+        def post(k0, n, ctrl, g, r, y, att, pos):  # on the propagator's worker, chunk by chunk
+            a = k0 - k_start
             b = a + n
             if keep:
                 t, loads, vz = full["t"][a:b], full["loads"][a:b], full["vz"][a:b]
@@ -1165,9 +1193,11 @@ class GustSimulation:
                     full["shape"][lo:lo + idx.size] = shapes
             else:
                 idx, shapes = None, None
+            return (t, loads, r, att, pos, g, ctrl, vz, shapes, idx) if on_chunk is not None else None
+
+        for pieces in self._chunks(n_steps, rows, post, progress=progress):
             if on_chunk is not None:
-                on_chunk(self._record(t, loads, r, att, pos, g, ctrl, vz, shapes, idx))
-            a = b
+                on_chunk(self._record(*pieces))
         if not keep:
             return None
         return self._record(full["t"], full["loads"], full["rigid"], full["att"], full["pos"], full["gust"],
@@ -1196,11 +1226,15 @@ class GustSimulation:
         idx = np.array([lay.index(resolve(nm, self.lin)) for nm in names], dtype=int)
         t = np.empty(n_steps)
         y_out = np.empty((n_steps, idx.size))
-        done = 0
-        for k0, n, _c, _g, r, y, _a, _p in self._chunks(n_steps, idx, chunk_steps=chunk_steps, progress=progress):
-            t[done:done + n] = (k0 + np.arange(n)) * self.dt_s
-            y_out[done:done + n] = y
-            done += n
+        k_start = self.k
+
+        def post(k0, n, _c, _g, _r, y, _a, _p):
+            a = k0 - k_start
+            t[a:a + n] = (k0 + np.arange(n)) * self.dt_s
+            y_out[a:a + n] = y
+
+        for _ in self._chunks(n_steps, idx, post, chunk_steps=chunk_steps, progress=progress):
+            pass
         return t, y_out
 
     def _actuate_held(self, n):

@@ -389,6 +389,22 @@ def test_repeated_runs_are_bitwise_identical(mixed):
     assert np.array_equal(steppers[0].state, steppers[1].state)
 
 
+def test_overlapped_outputs_equal_the_sequential_order(mixed):
+    """The output product of chunk c on a worker while chunk c + 1 is scanned: bitwise the same
+    outputs and final state as one thread doing both in turn (5 chunks, a short last one)."""
+    _, modal = mixed
+    discrete = discretize(modal, 0.05)
+    rng = np.random.default_rng(10)
+    u = rng.standard_normal((4 * 512 + 77, 3))
+    z0 = rng.standard_normal(discrete.n_states)
+    overlapped = simulate(discrete, u, z0, chunk_steps=512, overlap_outputs=True)
+    sequential = simulate(discrete, u, z0, chunk_steps=512, overlap_outputs=False)
+    assert np.array_equal(overlapped.y, sequential.y)
+    assert np.array_equal(overlapped.z_final, sequential.z_final)
+    single = simulate(discrete, u, z0, chunk_steps=100_000)  # one chunk: nothing to overlap
+    np.testing.assert_allclose(overlapped.y, single.y, rtol=1e-12, atol=1e-12 * np.abs(single.y).max())
+
+
 def test_results_are_immutable(mixed):
     """Frozen dataclasses hold read-only arrays."""
     _, modal = mixed

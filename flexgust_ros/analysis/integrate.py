@@ -72,7 +72,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from functools import partial
 from typing import Optional
@@ -898,7 +898,7 @@ def _scan_blocks(u_blocks, z_blocks, phi, phi_block, z_start):
 
 
 def simulate(system, u, z0=None, *, outputs=None, chunk_steps=DEFAULT_CHUNK_STEPS,
-             scan_threads=1):
+             scan_threads=1, overlap_outputs=True):
     """Batch ZOH propagation of a discrete modal system.
 
     ``z_{k+1} = Phi z_k + Gamma u_k`` and ``y_k = C z_k + D u_k`` for ``k = 0 .. n_steps-1``:
@@ -926,6 +926,12 @@ def simulate(system, u, z0=None, *, outputs=None, chunk_steps=DEFAULT_CHUNK_STEP
     ``scan_threads`` were also bitwise equal here, which numpy's elementwise loops make likely
     but do not promise.
 
+    With ``overlap_outputs`` (the default) the output GEMM of chunk ``c`` runs on one worker
+    thread while this thread scans chunk ``c + 1`` (:class:`ChunkPropagator`, two work buffers;
+    BLAS releases the GIL for the whole product, numpy for each scan pass). Same operations on
+    the same data, so the result is bitwise that of the sequential order; it pays on two free
+    cores with one OpenBLAS thread (bench/bench_simulation.py), and is skipped for one chunk.
+
     Parameters
     ----------
     system : DiscreteModalSystem
@@ -941,6 +947,8 @@ def simulate(system, u, z0=None, *, outputs=None, chunk_steps=DEFAULT_CHUNK_STEP
         ``~ chunk_steps (2 n_z + n_u) 8`` bytes besides the result.
     scan_threads : int
         Threads sharing the modal scan (default 1; 2 helps when BLAS runs one thread).
+    overlap_outputs : bool
+        Compute each chunk's outputs on a worker thread while the next chunk is scanned.
 
     Returns
     -------
@@ -954,8 +962,19 @@ def simulate(system, u, z0=None, *, outputs=None, chunk_steps=DEFAULT_CHUNK_STEP
     """
     if not isinstance(system, DiscreteModalSystem):
         raise InputError(f"system must be a DiscreteModalSystem, got {type(system).__name__}")
-    n_z, n_u, n_p = system.n_states, system.n_inputs, system.system.n_pairs
-    n_r = n_z - 2 * n_p
+    u = _checked_inputs(u, system.n_inputs)
+    n_steps = u.shape[0]
+    chunk = _checked_chunk(chunk_steps, n_steps)
+    overlap = bool(overlap_outputs) and n_steps > chunk
+    with ChunkPropagator(system, z0, outputs=outputs, chunk_steps=chunk, scan_threads=scan_threads,
+                         overlap_outputs=overlap) as prop:
+        y = np.empty((n_steps, prop.outputs.size))
+        for k0 in range(0, n_steps, chunk):
+            prop.submit(u[k0:k0 + chunk], out=y[k0:k0 + chunk], checked=True)
+    return SimulationResult(t_s=np.arange(n_steps) * system.dt_s, y=y, z_final=prop.state, outputs=prop.outputs)
+
+
+def _checked_inputs(u, n_u):
     u = np.asarray(u)
     if u.ndim != 2 or u.shape[1] != n_u or np.iscomplexobj(u):
         raise InputError(f"u must be real with shape (n_steps, n_u={n_u}), got shape {u.shape} "
@@ -965,78 +984,175 @@ def simulate(system, u, z0=None, *, outputs=None, chunk_steps=DEFAULT_CHUNK_STEP
         step, column = np.argwhere(~np.isfinite(u))[0]
         raise InputError(f"u has a non-finite value {u[step, column]} at step {step}, "
                          f"input {column}")
-    z = _initial_state(z0, n_z)
-    rows = _index_selection("outputs", outputs, system.n_outputs)
+    return u
+
+
+def _checked_chunk(chunk_steps, n_steps=None):
+    """Steps per chunk (at most ``n_steps`` if given), rounded up to a multiple of the scan block."""
     if isinstance(chunk_steps, bool) or not isinstance(chunk_steps, (int, np.integer)) \
             or chunk_steps < 1:
         raise InputError(f"chunk_steps must be a positive integer, got {chunk_steps!r}")
-    if isinstance(scan_threads, bool) or not isinstance(scan_threads, (int, np.integer)) \
-            or scan_threads < 1:
-        raise InputError(f"scan_threads must be a positive integer, got {scan_threads!r}")
-    scan_threads = int(scan_threads)
-    n_steps = u.shape[0]
-    block = _SCAN_BLOCK_STEPS
-    chunk = -(-min(int(chunk_steps), max(n_steps, 1)) // block) * block
+    n = int(chunk_steps) if n_steps is None else min(int(chunk_steps), max(n_steps, 1))
+    return -(-n // _SCAN_BLOCK_STEPS) * _SCAN_BLOCK_STEPS
 
-    # Work arrays. work = [Z | u | pad] and modal_input = [U | pad] have an even number of
-    # float64 per row, so that their pair columns view as complex128 (zero pads in Gamma, C).
-    n_w = n_z + n_u + (n_z + n_u) % 2
-    n_zp = n_z + n_z % 2
-    work = np.zeros((chunk, n_w))
-    modal_input = np.zeros((chunk, n_zp))
-    gamma_t = np.zeros((n_zp, n_u))
-    gamma_t[:n_z] = system.Gamma
-    gamma_t = gamma_t.T
-    output_t = np.zeros((rows.size, n_w))
-    output_t[:, :n_z] = system.C[rows]
-    output_t[:, n_z:n_z + n_u] = system.D[rows]
-    output_t = output_t.T
-    u_slot = slice(n_z, n_z + n_u)
-    phi_pairs, phi_real = system.phi_pairs, system.phi_real
-    pair_block, real_block = phi_pairs ** block, phi_real ** block
 
-    # Each scan thread takes a contiguous range of the pairs and one of the real modes.
-    parts = list(zip(_split(n_p, scan_threads), _split(n_r, scan_threads)))
-    pool = ThreadPoolExecutor(max_workers=scan_threads) if scan_threads > 1 else None
+class ChunkPropagator:
+    """Stateful batch propagation, chunk by chunk, for callers that make their inputs as they go.
 
-    y = np.empty((n_steps, rows.size))
-    z_end = np.empty(n_z)
-    try:
-        for k0 in range(0, n_steps, chunk):
-            n_k = min(chunk, n_steps - k0)
-            n_blocks = -(-n_k // block)
-            n_k_padded = n_blocks * block
-            work[:n_k, u_slot] = u[k0:k0 + n_k]
-            work[n_k:n_k_padded, u_slot] = 0.0   # padded steps: zero input, never output
-            np.matmul(work[:n_k_padded, u_slot], gamma_t, out=modal_input[:n_k_padded])
-            pair_shape, real_shape = (n_blocks, block, n_p), (n_blocks, block, n_r)
-            pair_views = real_views = None
-            if n_p:
-                pair_views = (
-                    modal_input[:n_k_padded, :2 * n_p].view(np.complex128)
-                    .reshape(pair_shape, copy=False),
-                    work[:n_k_padded, :2 * n_p].view(np.complex128)
-                    .reshape(pair_shape, copy=False),
-                    phi_pairs, pair_block, z[:2 * n_p].view(np.complex128),
-                    z_end[:2 * n_p].view(np.complex128))
-            if n_r:
-                real_views = (
-                    modal_input[:n_k_padded, 2 * n_p:n_z].reshape(real_shape, copy=False),
-                    work[:n_k_padded, 2 * n_p:n_z].reshape(real_shape, copy=False),
-                    phi_real, real_block, z[2 * n_p:], z_end[2 * n_p:])
-            scan = partial(_scan_parts, pair_views, real_views)
-            if pool is None:
-                scan(parts[0])
-            else:
-                for _ in pool.map(scan, parts):
-                    pass
-            # The state after the chunk: the carry, or the row after the last step if padded.
-            z[:] = z_end if n_k == n_k_padded else work[n_k, :n_z]
-            np.matmul(work[:n_k], output_t, out=y[k0:k0 + n_k])
-    finally:
-        if pool is not None:
-            pool.shutdown()
-    return SimulationResult(t_s=np.arange(n_steps) * system.dt_s, y=y, z_final=z, outputs=rows)
+    Each :meth:`submit` of up to ``chunk_steps`` steps runs ``U = u Gamma^T`` and the diagonal scan
+    (:func:`_scan_blocks`) at once, in the calling thread, and advances :attr:`state`; the output
+    product ``y = [Z, u] [C, D]^T`` is queued on one worker thread (``overlap_outputs``), so the
+    caller can make the next chunk's inputs and scan it meanwhile. The returned future resolves to
+    ``out`` once it holds the outputs; the chunks' products run in submission order. Two work
+    buffers alternate: a submit waits for the product of the chunk before last. With
+    ``overlap_outputs=False`` everything runs in the caller's thread and the future is already done.
+    :func:`simulate` is this class over a whole input array. Use it as a context manager (or call
+    :meth:`close`): leaving waits for the queued products.
+
+    Parameters
+    ----------
+    system : DiscreteModalSystem
+    z0 : array_like, shape (n_z,), optional
+        Initial modal state (default zero).
+    outputs : sequence of int, optional
+        Output rows (default all).
+    chunk_steps : int
+        Most steps per submit (rounded up to a multiple of the scan block).
+    scan_threads : int
+        Threads sharing the scan (see :func:`simulate`).
+    overlap_outputs : bool
+        Output products on a worker thread.
+    """
+
+    def __init__(self, system, z0=None, *, outputs=None, chunk_steps=DEFAULT_CHUNK_STEPS, scan_threads=1,
+                 overlap_outputs=True):
+        if not isinstance(system, DiscreteModalSystem):
+            raise InputError(f"system must be a DiscreteModalSystem, got {type(system).__name__}")
+        if isinstance(scan_threads, bool) or not isinstance(scan_threads, (int, np.integer)) \
+                or scan_threads < 1:
+            raise InputError(f"scan_threads must be a positive integer, got {scan_threads!r}")
+        self.system = system
+        n_z, n_u, n_p = system.n_states, system.n_inputs, system.system.n_pairs
+        self._n = (n_z, n_u, n_p, n_z - 2 * n_p)
+        self._z = _initial_state(z0, n_z)
+        self.outputs = _index_selection("outputs", outputs, system.n_outputs)
+        self.chunk_steps = _checked_chunk(chunk_steps)
+
+        # Work arrays. work = [Z | u | pad] and modal_input = [U | pad] have an even number of
+        # float64 per row, so that their pair columns view as complex128 (zero pads in Gamma, C).
+        chunk = self.chunk_steps
+        n_w = n_z + n_u + (n_z + n_u) % 2
+        n_zp = n_z + n_z % 2
+        self._works = [np.zeros((chunk, n_w)) for _ in range(2 if overlap_outputs else 1)]
+        self._pending = [None] * len(self._works)
+        self._count = 0
+        self._modal_input = np.zeros((chunk, n_zp))
+        gamma_t = np.zeros((n_zp, n_u))
+        gamma_t[:n_z] = system.Gamma
+        self._gamma_t = gamma_t.T
+        output_t = np.zeros((self.outputs.size, n_w))
+        output_t[:, :n_z] = system.C[self.outputs]
+        output_t[:, n_z:n_z + n_u] = system.D[self.outputs]
+        self._output_t = output_t.T
+        self._u_slot = slice(n_z, n_z + n_u)
+        block = _SCAN_BLOCK_STEPS
+        self._phi_block = (system.phi_pairs ** block, system.phi_real ** block)
+        self._z_end = np.empty(n_z)
+        # Each scan thread takes a contiguous range of the pairs and one of the real modes.
+        self._parts = list(zip(_split(n_p, int(scan_threads)), _split(n_z - 2 * n_p, int(scan_threads))))
+        self._scan_pool = ThreadPoolExecutor(max_workers=int(scan_threads)) if scan_threads > 1 else None
+        self._out_pool = ThreadPoolExecutor(max_workers=1) if overlap_outputs else None
+
+    @property
+    def state(self):
+        """Modal state after the last submitted step (a copy)."""
+        return self._z.copy()
+
+    def submit(self, u, out=None, *, then=None, checked=False):
+        """Propagate the steps ``u`` (shape ``(n, n_u)``, ``n <= chunk_steps``) and queue their outputs.
+
+        ``out`` (shape ``(n, n_outputs)``, float64) receives the outputs; a new array if None.
+        ``then(out)``, if given, runs right after the product, on the same thread (the worker, in
+        submission order): post-processing that should overlap the next scan too.
+        Returns a :class:`concurrent.futures.Future` whose result is ``out``, or ``then(out)``.
+        ``checked=True`` skips the input validation (the caller did it).
+        """
+        n_z, n_u, n_p, n_r = self._n
+        if not checked:
+            u = _checked_inputs(u, n_u)
+        n_k = u.shape[0]
+        if not 0 < n_k <= self.chunk_steps:
+            raise InputError(f"submit takes 1 to chunk_steps={self.chunk_steps} steps, got {n_k}")
+        if out is None:
+            out = np.empty((n_k, self.outputs.size))
+        elif out.shape != (n_k, self.outputs.size) or out.dtype != np.float64:
+            raise InputError(f"out must be float64 with shape {(n_k, self.outputs.size)}, got {out.shape} {out.dtype}")
+        slot = self._count % len(self._works)
+        self._count += 1
+        work = self._works[slot]
+        if self._pending[slot] is not None:  # the product of the chunk before last still reads this buffer
+            self._pending[slot].result()
+            self._pending[slot] = None
+        block = _SCAN_BLOCK_STEPS
+        n_blocks = -(-n_k // block)
+        n_k_padded = n_blocks * block
+        z, z_end, modal_input = self._z, self._z_end, self._modal_input
+        work[:n_k, self._u_slot] = u
+        work[n_k:n_k_padded, self._u_slot] = 0.0   # padded steps: zero input, never output
+        np.matmul(work[:n_k_padded, self._u_slot], self._gamma_t, out=modal_input[:n_k_padded])
+        pair_shape, real_shape = (n_blocks, block, n_p), (n_blocks, block, n_r)
+        pair_views = real_views = None
+        if n_p:
+            pair_views = (
+                modal_input[:n_k_padded, :2 * n_p].view(np.complex128).reshape(pair_shape, copy=False),
+                work[:n_k_padded, :2 * n_p].view(np.complex128).reshape(pair_shape, copy=False),
+                self.system.phi_pairs, self._phi_block[0], z[:2 * n_p].view(np.complex128),
+                z_end[:2 * n_p].view(np.complex128))
+        if n_r:
+            real_views = (
+                modal_input[:n_k_padded, 2 * n_p:n_z].reshape(real_shape, copy=False),
+                work[:n_k_padded, 2 * n_p:n_z].reshape(real_shape, copy=False),
+                self.system.phi_real, self._phi_block[1], z[2 * n_p:], z_end[2 * n_p:])
+        scan = partial(_scan_parts, pair_views, real_views)
+        if self._scan_pool is None:
+            scan(self._parts[0])
+        else:
+            for _ in self._scan_pool.map(scan, self._parts):
+                pass
+        # The state after the chunk: the carry, or the row after the last step if padded.
+        z[:] = z_end if n_k == n_k_padded else work[n_k, :n_z]
+        if self._out_pool is None:
+            done = Future()
+            done.set_result(_product_into(work[:n_k], self._output_t, out, then))
+            return done
+        fut = self._out_pool.submit(_product_into, work[:n_k], self._output_t, out, then)
+        self._pending[slot] = fut
+        return fut
+
+    def close(self):
+        """Wait for the queued output products and stop the threads (re-raises a worker error)."""
+        try:
+            for i, f in enumerate(self._pending):
+                if f is not None:
+                    self._pending[i] = None
+                    f.result()
+        finally:
+            for pool in (self._scan_pool, self._out_pool):
+                if pool is not None:
+                    pool.shutdown(wait=True)
+            self._scan_pool = self._out_pool = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def _product_into(a, b, out, then=None):
+    np.matmul(a, b, out=out)
+    return out if then is None else then(out)
 
 
 def _split(n_items, n_parts):
