@@ -986,7 +986,17 @@ def section_gust(ctx: Context) -> Section:
                    body=text.strip(), summary=data.get("summary", []), data=data)
 
 
-SECTIONS = [section_trim, section_phugoid, section_convergence, section_gust]
+def section_time(ctx: Context) -> Section:
+    """Time-domain simulation against the frequency domain (tools/validation_time.py)."""
+    from validation_time import time_section
+
+    lines, data = [], {}
+    time_section(lines, data)
+    return Section(key="time", title="Time domain against the frequency domain",
+                   body="\n".join(lines).strip(), summary=data.get("summary", []), data=data)
+
+
+SECTIONS = [section_trim, section_phugoid, section_convergence, section_gust, section_time]
 
 
 # --------------------------------------------------------------------------------------------

@@ -405,6 +405,12 @@ def gust_section(lines: list, data: dict, figures_dir: Path, log=print) -> None:
           f"(λ = {ma.first('phugoid').eigenvalue.real:+.4f} ± {abs(ma.first('phugoid').eigenvalue.imag):.4f}i 1/s).", ""]
 
     # --- data ------------------------------------------------------------------------------------
+    cells = ", ".join(f"{e.gust_model} L={e.length_scale_ft:g} ft {e.rms_us:.1f}/{e.paper_us:g} "
+                      f"({e.difference_percent:+.1f} %)" for e in table.entries if e.paper_us is not None)
+    n_hold = sum(bool(o.holds) for o in ords)
+    data["summary"] = [f"Table 2, midspan bending moment RMS for σ = 1 ft/s, ours/paper [lb-ft]: {cells}. "
+                       f"{n_hold} of {len(ords)} orderings stated by the paper hold. The uniform gust is off "
+                       "(see the sensitivity study in section 4)."]
     data.update({
         "units": "RMS in lb-ft (and N m where named), sigma_w = 1 ft/s, L in ft, N0 in rad/s and Hz",
         "output": mid,

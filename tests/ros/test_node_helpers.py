@@ -234,3 +234,20 @@ def per_test_timeout(request):
     seconds = getattr(request.function, 'timeout_s', getattr(request.module, 'TEST_TIMEOUT_S', 120.0))
     with alarm_timeout(seconds, request.node.name):
         yield
+
+
+def assert_recording_covers(rrd, t_first_s, t_last_s, frame_period_s=0.1):
+    """The .rrd holds the wing shape, the loads, the gust velocities and the gust arrows from
+    ``t_first_s`` to at least ``t_last_s`` (3-D entities to within one frame period)."""
+    import numpy as np
+
+    from flexgust_ros.recording.rerun_sink import ENTITY_PATHS, read_entity
+
+    for key, column, slack in (('bending_moment', 'Scalars:scalars', 1e-9), ('shear', 'Scalars:scalars', 1e-9),
+                               ('gust', 'Scalars:scalars', 1e-9), ('wing', 'LineStrips3D:strips', frame_period_s),
+                               ('gust_arrows', 'Arrows3D:vectors', frame_period_s)):
+        t, cols = read_entity(rrd, ENTITY_PATHS[key])
+        assert t.size > 1 and column in cols, (key, t.size, list(cols))
+        assert t[0] <= t_first_s + slack and t[-1] >= t_last_s - slack - 1e-9, (key, t[0], t[-1], t_first_s, t_last_s)
+    t, cols = read_entity(rrd, ENTITY_PATHS['wing'])
+    assert np.array(cols['LineStrips3D:strips'][-1][0]).shape == (31, 3)

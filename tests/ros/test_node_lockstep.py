@@ -14,7 +14,8 @@ import time
 import numpy as np
 import pytest
 
-from test_node_helpers import (STARTUP_S, Ros, alarm_timeout, diag_values, module_domain_id,  # noqa: F401
+from test_node_helpers import (STARTUP_S, Ros, alarm_timeout, assert_recording_covers, diag_values,  # noqa: F401
+                               module_domain_id,
                                per_test_timeout, require_rclpy, ros_env_for, start_gla, start_sim, timeout,
                                wait_until)
 
@@ -233,6 +234,8 @@ def test_sigterm_and_sigint_exit_zero_and_the_recording_is_valid(loop):
 
     assert loop['sim'].stop(signal.SIGTERM) == 0, loop['sim'].log()
     assert loop['gla'].stop(signal.SIGINT) == 0, loop['gla'].log()
+    last = loop['rec']['clock'][-1][1].clock
+    assert_recording_covers(loop['rrd'], 0.0, last.sec + 1e-9 * last.nanosec)
     t, cols = read_entity(loop['rrd'], '/loads/bending_moment')
     assert t.size > 1000 and cols
     assert 'Traceback' not in loop['sim'].log() + loop['gla'].log()

@@ -13,8 +13,9 @@ import time
 import numpy as np
 import pytest
 
-from test_node_helpers import (STARTUP_S, Ros, alarm_timeout, diag_values, module_domain_id,  # noqa: F401
-                               per_test_timeout, require_rclpy, ros_env_for, start_sim, timeout, wait_until)
+from test_node_helpers import (STARTUP_S, Ros, alarm_timeout, assert_recording_covers, diag_values,  # noqa: F401
+                               module_domain_id, per_test_timeout, require_rclpy, ros_env_for, start_sim, timeout,
+                               wait_until)
 
 TEST_TIMEOUT_S = 90.0
 SEED = 11
@@ -403,9 +404,11 @@ def test_retrim_applies_changed_parameters_while_the_stream_goes_on(stream):
 def test_sigint_exits_zero_and_leaves_a_valid_recording(stream):
     from flexgust_ros.recording.rerun_sink import read_entity
 
-    proc = stream['proc']
-    rc = proc.stop()
+    proc, rec = stream['proc'], stream['rec']
+    rc = proc.stop()  # SIGINT
     assert rc == 0, proc.log()
+    last = rec['clock'][-1][1].clock
+    assert_recording_covers(stream['rrd'], 0.0, last.sec + 1e-9 * last.nanosec)
     t, cols = read_entity(stream['rrd'], '/loads/bending_moment')
     assert t.size > 100 and np.all(np.diff(np.unique(t)) > 0)
     assert 'Traceback' not in proc.log()
