@@ -15,7 +15,8 @@ average is recorded before and after, since the machine is shared):
 * **per step**: ``GustSimulation.step()`` in a loop, and with the snapshot's loads read every
   step -> us/step and real-time factor (targets <= 50 us, >= 200x).
 * **per step with rerun**: ``RerunSink.log_snapshot`` every step to an .rrd file, 3-D at 50 Hz,
-  spanwise at 10 Hz, flushed every 2 s of simulated time (the default) and every 1 s
+  spanwise at 10 Hz, flushed with the default policy (10 s of simulated time or 0.25 s of wall
+  time, whichever first) and every 2 s of simulated time
   (target >= 200x real time).
 * **memory**: in a fresh subprocess, peak RSS after set-up, after 1 h and after 4 h of batch
   simulation in chunks without keeping the outputs (target: no growth), and the peak of a 1 h
@@ -156,7 +157,7 @@ def bench_rerun(sim):
     from flexgust_ros.recording.rerun_sink import RerunSink, open_recording
 
     out = {}
-    for label, flush_s in (("flush_every_2_s", 2.0), ("flush_every_1_s", 1.0)):
+    for label, flush in (("default_flush", {}), ("flush_every_2_s", {"flush_every_s": 2.0})):
         walls, cpus = [], []
         sizes = []
         for _ in range(RERUN_REPEATS):
@@ -165,7 +166,7 @@ def bench_rerun(sim):
                 sim.reset()
                 with blas_threads(1):
                     rec = open_recording(path)
-                    sink = RerunSink.for_simulation(rec, sim, rate_hz=50.0, spanwise_rate_hz=10.0, flush_every_s=flush_s)
+                    sink = RerunSink.for_simulation(rec, sim, rate_hz=50.0, spanwise_rate_hz=10.0, **flush)
                     t0, c0 = time.perf_counter(), time.process_time()
                     for _ in range(RERUN_STEPS):
                         sink.log_snapshot(sim.step())
@@ -253,9 +254,9 @@ def main():
     print(f"per step: {st['step']['median_us_per_step']:.1f} us ({st['step']['real_time_factor']:.0f}x), "
           f"reading loads {st['step_reading_loads']['median_us_per_step']:.1f} us", flush=True)
     results["per_step_rerun"] = rr = bench_rerun(sim)
-    print(f"per step + rerun: {rr['flush_every_2_s']['median_us_per_step']:.1f} us "
-          f"({rr['flush_every_2_s']['real_time_factor']:.0f}x); flush 1 s "
-          f"{rr['flush_every_1_s']['median_us_per_step']:.1f} us", flush=True)
+    print(f"per step + rerun: {rr['default_flush']['median_us_per_step']:.1f} us "
+          f"({rr['default_flush']['real_time_factor']:.0f}x); flush every 2 s "
+          f"{rr['flush_every_2_s']['median_us_per_step']:.1f} us", flush=True)
     del sim
     results["memory"] = mem = bench_memory()
     print(f"memory: {json.dumps(mem)}", flush=True)
@@ -267,7 +268,7 @@ def main():
         "per_step_us": st["step"]["median_us_per_step"] <= TARGETS["per_step_us"],
         "per_step_real_time_factor": st["step"]["real_time_factor"] >= TARGETS["per_step_real_time_factor"],
         "per_step_rerun_real_time_factor":
-            rr["flush_every_2_s"]["real_time_factor"] >= TARGETS["per_step_rerun_real_time_factor"],
+            rr["default_flush"]["real_time_factor"] >= TARGETS["per_step_rerun_real_time_factor"],
         "peak_rss_gb": mem.get("peak_rss_gb", float("inf")) < TARGETS["peak_rss_gb"],
     }
     OUT.write_text(json.dumps(results, indent=1) + "\n")

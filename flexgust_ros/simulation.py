@@ -536,7 +536,7 @@ class Snapshot:
             out["loads"] = maps.loads_trim + maps.all_loads(Zl).reshape((Zl.shape[0],) + maps.loads_trim.shape)
         if "shape" in pick:
             Zs = Z[pick["shape"]]
-            out["shape"] = maps.shape_trim + (Zs @ maps.shape.T).reshape(Zs.shape[0], -1, 3)
+            out["shape"] = maps.shape_trim + (Zs @ maps.shape.T).reshape(Zs.shape[0], maps.shape_trim.shape[0], 3)
         return out
 
     def __repr__(self):

@@ -46,11 +46,13 @@ view; ``/rigid/position`` always carries the full position.
 Batching
 --------
 :meth:`RerunSink.log_snapshot` (per step, for closed loops and the ROS node) only keeps a reference
-to the snapshot; every ``flush_every_s`` of simulated time (default 2 s) the buffered steps are
-evaluated together (one matrix product for all their loads, vertical velocities and shapes) and sent
-as three Arrow record batches (time series, 3-D frames, spanwise frames) rather than one
-``send_columns`` per entity.  A flush costs about 3 ms on the 2-core test machine whatever its
-length, so the per-step cost is ~15 us at 2 s and ~30 us at 1 s (bench/bench_simulation.py).
+to the snapshot; the buffered steps are evaluated together (one matrix product for all their loads,
+vertical velocities and shapes) and sent as three Arrow record batches (time series, 3-D frames,
+spanwise frames) rather than one ``send_columns`` per entity, when ``flush_every_s`` of simulated
+time is buffered (default 10 s) or ``max_latency_s`` of wall time has passed since the last flush
+(default 0.25 s), whichever comes first.  A flush costs a few ms whatever its length, so faster
+than real time the simulated-time cap sets large batches, and in real time a live viewer lags at
+most ``max_latency_s``.  What is recorded does not depend on when it is flushed.
 :meth:`RerunSink.log_record` sends a whole :class:`~flexgust_ros.simulation.SimulationRecord` the
 same way in pieces of 60 s.  A blueprint (3-D wing, spanwise distributions, time series) is sent
 first.
@@ -60,6 +62,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 
 import numpy as np
 
@@ -160,8 +163,10 @@ class RerunSink:
     spanwise_rate_hz : float
         Spanwise distributions per second, default 10.
     flush_every_s : float
-        [s] simulated time buffered before sending, default 2 (each flush costs about 3 ms whatever
-        its length: three record batches for 15 entities).
+        [s] most simulated time buffered before sending, default 10 (each flush costs a few ms
+        whatever its length: three record batches for 15 entities).
+    max_latency_s : float
+        [s] wall time after which buffered steps are sent anyway (the viewer's lag), default 0.25.
     follow : bool
         Draw the 3-D scene relative to the trim flight path (module docstring).
     gust_arrow_m_per_mps : float
@@ -174,14 +179,14 @@ class RerunSink:
 
     def __init__(self, recording, *, layout, strip_y_m, surface_names, dt_s, trim_loads, trim_shape_m,
                  trim_attitude_rad, trim_velocity_mps, pod_nodes=(), pod_hang_m=(), midspan_node=None,
-                 rate_hz=50.0, spanwise_rate_hz=10.0, flush_every_s=2.0, follow=True, gust_arrow_m_per_mps=10.0,
-                 settings=None, blueprint=True):
+                 rate_hz=50.0, spanwise_rate_hz=10.0, flush_every_s=10.0, max_latency_s=0.25, follow=True,
+                 gust_arrow_m_per_mps=10.0, settings=None, blueprint=True):
         rr, rrb = _rerun()
         self._rr = rr
         if not isinstance(recording, rr.RecordingStream):
             raise InputError(f"recording must be a rerun.RecordingStream, got {type(recording).__name__}")
         for name, v in (("dt_s", dt_s), ("rate_hz", rate_hz), ("spanwise_rate_hz", spanwise_rate_hz),
-                        ("flush_every_s", flush_every_s)):
+                        ("flush_every_s", flush_every_s), ("max_latency_s", max_latency_s)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"{name} = {v!r}: expected a finite value > 0")
         if not (isinstance(gust_arrow_m_per_mps, (int, float)) and math.isfinite(gust_arrow_m_per_mps)):
@@ -204,6 +209,8 @@ class RerunSink:
         self.frame_stride = max(1, int(round(1.0 / (rate_hz * self.dt_s))))
         self.spanwise_stride = max(1, int(round(1.0 / (spanwise_rate_hz * self.dt_s))))
         self._flush_rows = max(1, int(round(flush_every_s / self.dt_s)))
+        self.max_latency_s = float(max_latency_s)
+        self._flush_due = time.monotonic() + self.max_latency_s
         n_nodes = self.trim_shape_m.shape[0]
         mid = (n_nodes + 1) // 2 if midspan_node is None else int(midspan_node)
         self.midspan_node = mid
@@ -321,7 +328,8 @@ class RerunSink:
 
     def log_snapshot(self, snapshot, shape=None):
         """Buffer one step (a :class:`~flexgust_ros.simulation.Snapshot`); ``shape`` overrides the
-        snapshot's own deformed shape.  Sent every ``flush_every_s`` (or by :meth:`flush`).
+        snapshot's own deformed shape.  Sent after ``flush_every_s`` of simulated time or
+        ``max_latency_s`` of wall time (or by :meth:`flush`).
 
         Only a reference is kept per step; the outputs of the buffered steps are evaluated together
         at the flush (:meth:`~flexgust_ros.simulation.Snapshot.evaluate_many`).
@@ -333,13 +341,14 @@ class RerunSink:
             self._frames.append((i, None if shape is None else np.array(shape, dtype=float)))
         if k % self.spanwise_stride == 0:
             self._span.append(i)
-        if i + 1 >= self._flush_rows:
+        if i + 1 >= self._flush_rows or time.monotonic() >= self._flush_due:
             self.flush()
 
     def flush(self):
         """Send everything buffered by :meth:`log_snapshot`."""
         from ..simulation import Snapshot
 
+        self._flush_due = time.monotonic() + self.max_latency_s
         snaps = self._snaps
         if not snaps:
             return

@@ -83,9 +83,9 @@ RMS_BLOCK_S = 10.0
 #: [s] wall time a lockstep controller must have been connected before the first state is sent
 LOCKSTEP_SETTLE_S = 0.25
 #: options of the rerun sink: 3-D frames (10 per simulated second) and spanwise plots (2 per s)
-#: thinned for a live stream, sent every 5 s of simulation time (~140 us per step here, vs ~250 us
-#: at 20 frames/s sent every 2 s)
-RERUN_OPTIONS = {'rate_hz': 10.0, 'spanwise_rate_hz': 2.0, 'flush_every_s': 5.0}
+#: thinned for a live stream; sent with the sink's default policy (10 s of simulated time or 0.25 s
+#: of wall time, whichever first: large batches when fast, a viewer lag under 0.25 s in real time)
+RERUN_OPTIONS = {'rate_hz': 10.0, 'spanwise_rate_hz': 2.0}
 #: [s] wall time the fast mode steps before it lets the executor process commands and services
 FAST_TURN_S = 0.002
 #: [s] throttle of the warnings about rejected or clamped commands
