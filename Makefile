@@ -29,7 +29,7 @@ test-fast: $(STAMP)
 	$(PY) -m pytest tests -m "not slow"
 
 demo: $(STAMP)
-	$(VENV)/bin/flexgust demo
+	$(VENV)/bin/flexgust demo --quiet-children
 
 bench: $(STAMP)
 	$(PY) bench/run_all.py

@@ -2,7 +2,8 @@
 
 Subcommands: ``trim``, ``modes``, ``stability``, ``rms``, ``simulate`` and ``demo``.  Each prints a readable report, or
 with ``--json`` one JSON document whose keys carry their units.  Exit status 0 on success, 2 on bad
-input (one line on stderr naming the problem, no traceback).
+input (one line on stderr naming the problem, no traceback); ``demo`` (the ROS 2 gust encounter of
+``flexgust_ros/ros/demo.py``, which imports rclpy only when it runs) exits with 1 when the run fails.
 """
 
 from __future__ import annotations
@@ -66,8 +67,14 @@ def build_parser():
     _common(p)
     from .simulate_cli import add_arguments as _simulate_arguments
     _simulate_arguments(p)
-    p = sub.add_parser("demo", help="trim, modes and stability report of the paper's aircraft")
+    text = ("the simulator node and the example controller in ROS 2 lockstep: 300 s of non-uniform turbulence, "
+            "open loop vs closed loop, RMS cross-check, gust_encounter.rrd (after a short trim report)")
+    p = sub.add_parser("demo", help=text, description=text)
     _common(p)
+    p.add_argument("--no-ros", action="store_true",
+                   help="instead: the trim, modes and stability report of the paper's aircraft (no ROS)")
+    from .ros.demo import add_arguments as _demo_arguments  # stdlib + numpy only; rclpy when it runs
+    _demo_arguments(p)
     return parser
 
 
@@ -252,9 +259,42 @@ def _print_sweep(d):
 
 
 def cmd_demo(args):
-    print("== flexgust demo: the flying wing of Patil & Taylor (AIAA 2006-1638) ==\n")
-    print("-- trim (flexible) --")
+    """The ROS 2 gust encounter (flexgust_ros/ros/demo.py) after the trim; ``--no-ros``: the old report."""
     args.center_pod_lb = None
+    if args.no_ros:
+        return _demo_report(args)
+    for given, flag in ((args.rigid, "--rigid"), (args.airspeed_fps is not None, "--airspeed-fps"),
+                        (args.inflow_states is not None, "--inflow-states"), (args.elements is not None, "--elements")):
+        if given:
+            raise InputError(f"{flag} works only with --no-ros (the ROS nodes fly the aircraft file as it is)")
+    from .ros import demo  # the driver; it imports rclpy only when it runs
+
+    try:
+        demo.check_options(args)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    missing = demo.rclpy_missing()
+    if missing:
+        print(f"flexgust demo: error: {missing}", file=sys.stderr)
+        return 1
+    if args.json:
+        from .analysis.trim import solve_trim
+
+        trim = _trim_dict(solve_trim(_aircraft(args)), False)
+    else:
+        print("== flexgust demo: the flying wing of Patil & Taylor (AIAA 2006-1638) in ROS 2 ==\n")
+        print("-- trim (flexible) --")
+        cmd_trim(args)
+        print("\n-- gust encounter: flexgust_sim + flexgust_gla_controller in lockstep, open loop vs closed loop --")
+    doc, status = demo.run_cli(args, json_out=args.json)
+    if status:
+        return status
+    return {"trim": trim, **doc} if args.json else None
+
+
+def _demo_report(args):
+    print("== flexgust demo --no-ros: the flying wing of Patil & Taylor (AIAA 2006-1638) ==\n")
+    print("-- trim (flexible) --")
     cmd_trim(args)
     print("\n-- modes about the trim --")
     tr, ma = _modes_report(args, None)
@@ -289,6 +329,8 @@ def main(argv=None):
         return 2
     except KeyboardInterrupt:
         return 130
+    if isinstance(out, int):  # an exit status (the demo reported its failure itself)
+        return out
     if out is not None:
         json.dump(out, sys.stdout, indent=2, allow_nan=False, default=float)
         sys.stdout.write("\n")

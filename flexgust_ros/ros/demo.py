@@ -1,0 +1,820 @@
+"""``flexgust demo``: the simulator node and the example controller in lockstep, open loop then closed loop.
+
+A thin driver around two real ROS 2 processes per run, ``flexgust_sim`` (``flexgust_ros.ros.node``)
+and ``flexgust_gla_controller`` (``flexgust_ros.ros.gla_controller``), started with their shipped
+YAML files (``config/``, found next to the package, not in the working directory) and a few ``-p``
+overrides:
+
+- run A, open loop: ``time_mode lockstep``, non-uniform turbulence with the given seed, no rerun
+  recording; the controller with ``enabled: false`` (it answers every state with the trim
+  deflections: open loop with the same lockstep timing);
+- run B, closed loop: the same seed, the controller enabled, the rerun recording to ``--rrd``.
+
+Both simulators start paused, at the same time (each trims and builds its simulator: 5-40 s) on two
+DDS domains of their own (discovery limited to this machine).  Each run is unpaused, flies until
+``control_surfaces/state`` reports the sim time ``--duration-s``, is paused again from the driver's
+subscription callback (the lockstep overshoots by the few steps the pause request takes to arrive:
+the step count of each run is printed; the state awaiting the controller's answer stays answered),
+and the node's ``compute_rms`` service gives the frequency-domain prediction and the time-domain
+RMS of that run (about its mean, over the whole record from t = 0).  ``/diagnostics`` gives the
+lockstep timeouts; the closed run's ``control_surfaces/state`` (best effort: the received samples
+are counted) gives the flap cost.  Both processes of a run are then stopped with SIGINT and must exit
+with status 0.
+
+Failures (a child that dies, a failed service, no progress, the wall timeout) end the driver with
+one line and status 1; the children are always stopped (also on Ctrl-C, SIGTERM or SIGHUP).
+
+This module imports rclpy only when it runs (``flexgust_ros.cli`` builds its parser from
+:func:`add_arguments` without ROS).  ``python -m flexgust_ros.ros.demo --help``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_DURATION_S = 300.0
+DEFAULT_SEED = 1
+DEFAULT_RRD = 'gust_encounter.rrd'
+#: [s] wall time for the whole demo (both runs) before it gives up
+DEFAULT_WALL_TIMEOUT_S = 600.0
+#: [s] wall time without a new state while a run should be stepping before it gives up
+STALL_S = 60.0
+#: [s] a compute_rms call (the first one computes the frequency-domain prediction)
+RMS_TIMEOUT_S = 180.0
+#: [s] SIGINT -> exit of a child (the node flushes its rerun recording first)
+STOP_TIMEOUT_S = 60.0
+#: env var: the DDS domain id of run A (run B uses the next one)
+DOMAIN_ENV = 'FLEXGUST_DEMO_DOMAIN_ID'
+#: the outputs of compute_rms, in print order: (alias, quantity, unit)
+OUTPUTS = (('midspan_bending_moment', 'midspan bending moment'),
+           ('midspan_shear', 'midspan shear'),
+           ('tip_vz', 'tip vertical velocity'))
+DIAGNOSTIC_NAME = 'flexgust_sim: simulator'
+_NS = 1_000_000_000
+
+
+class DemoError(Exception):
+    """The demo failed: one line for the user."""
+
+
+class Interrupted(BaseException):
+    """SIGTERM or SIGHUP (Ctrl-C is KeyboardInterrupt)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# options
+# ---------------------------------------------------------------------------------------------
+
+def add_arguments(p):
+    """The driver's options (shared by ``flexgust demo`` and ``python -m flexgust_ros.ros.demo``)."""
+    p.add_argument('--duration-s', type=float, default=DEFAULT_DURATION_S, metavar='T',
+                   help=f'simulated flight per run [s] (default {DEFAULT_DURATION_S:g})')
+    p.add_argument('--seed', type=int, default=DEFAULT_SEED, metavar='N',
+                   help=f'turbulence seed, the same in both runs (default {DEFAULT_SEED})')
+    p.add_argument('--rrd', default=DEFAULT_RRD, metavar='PATH',
+                   help=f'rerun recording of the closed-loop run (default ./{DEFAULT_RRD})')
+    p.add_argument('--quiet-children', action='store_true',
+                   help='child logs to files in a temporary directory (printed on failure) instead of the terminal')
+    p.add_argument('--wall-timeout-s', type=float, default=None, metavar='S',
+                   help=f'give up after this much wall time (default: {DEFAULT_WALL_TIMEOUT_S:g} s or twice '
+                        '--duration-s, the larger)')
+
+
+def check_options(opts):
+    """Raise ValueError with one line for impossible option values."""
+    if not (math.isfinite(opts.duration_s) and 0.0 < opts.duration_s <= 1e6):
+        raise ValueError(f'--duration-s {opts.duration_s!r}: expected 0 < T <= 1e6 s')
+    if not 0 <= opts.seed <= 2 ** 31 - 1:
+        raise ValueError(f'--seed {opts.seed}: expected 0 <= N <= 2147483647')
+    if opts.wall_timeout_s is not None and not (math.isfinite(opts.wall_timeout_s) and opts.wall_timeout_s > 0):
+        raise ValueError(f'--wall-timeout-s {opts.wall_timeout_s!r}: expected a finite value > 0')
+    if not str(opts.rrd).strip():
+        raise ValueError('--rrd: empty path')
+
+
+def wall_timeout(opts):
+    """[s] the wall-time limit of the whole demo."""
+    if opts.wall_timeout_s is not None:
+        return opts.wall_timeout_s
+    return max(DEFAULT_WALL_TIMEOUT_S, 2.0 * opts.duration_s)
+
+
+def _config_file(name):
+    from ..config import config_dir
+
+    path = config_dir() / name
+    if not path.is_file():
+        raise DemoError(f'cannot find {name} (looked in {path.parent})')
+    return path
+
+
+def _yaml_params(path):
+    import yaml
+
+    with open(path) as fh:
+        doc = yaml.safe_load(fh)
+    for value in doc.values():
+        if isinstance(value, dict) and 'ros__parameters' in value:
+            return value['ros__parameters']
+    return {}
+
+
+def _ros_value(v):
+    """A ``-p name:=value`` value (strings quoted for YAML, so that ``off`` stays a string)."""
+    if isinstance(v, bool):
+        return 'true' if v else 'false'
+    if isinstance(v, str):
+        return json.dumps(v)
+    return repr(v)
+
+
+def _ros_args(params_file, params):
+    out = ['--params-file', str(params_file)]
+    for k, v in params.items():
+        out += ['-p', f'{k}:={_ros_value(v)}']
+    return out
+
+
+def ros_env(domain):
+    """The environment of a child on ``domain``: that domain only, discovery on this machine only."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.pop('ROS_LOCALHOST_ONLY', None)  # deprecated in Jazzy; warns if set
+    env['PYTHONUNBUFFERED'] = '1'
+    env.setdefault('RCUTILS_CONSOLE_OUTPUT_FORMAT', '[{severity}] [{name}]: {message}')
+    return env
+
+
+# ---------------------------------------------------------------------------------------------
+# child processes
+# ---------------------------------------------------------------------------------------------
+
+class Child:
+    """``python -m <module> --ros-args ...``; its output goes to a log file (and, unless quiet, to
+    ``echo`` line by line with a prefix)."""
+
+    def __init__(self, name, module, args, env, log_dir, echo=None):
+        self.name = name
+        self.log_path = Path(log_dir) / f'{name.replace(" ", "_")}.log'
+        self._log = open(self.log_path, 'w', buffering=1)
+        self._echo = echo
+        self.popen = subprocess.Popen([sys.executable, '-m', module, '--ros-args', *args], env=env,
+                                      stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                      text=True, bufsize=1, errors='replace')
+        self._pump = threading.Thread(target=self._read, name=f'log {name}', daemon=True)
+        self._pump.start()
+
+    def _read(self):
+        for line in self.popen.stdout:
+            self._log.write(line)
+            if self._echo is not None:
+                self._echo(f'    [{self.name}] {line.rstrip()}')
+
+    def returncode(self):
+        return self.popen.poll()
+
+    def stop(self, timeout=STOP_TIMEOUT_S):
+        """SIGINT, wait (SIGKILL after ``timeout``); returns the exit status."""
+        if self.popen.poll() is None:
+            try:
+                self.popen.send_signal(signal.SIGINT)
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.popen.kill()
+                self.popen.wait(10)
+        self._pump.join(5)
+        if not self._log.closed:
+            self._log.close()
+        return self.popen.returncode
+
+    def tail(self, n=30):
+        try:
+            lines = self.log_path.read_text(errors='replace').splitlines()
+        except OSError:
+            return ''
+        return '\n'.join(lines[-n:])
+
+
+# ---------------------------------------------------------------------------------------------
+# the driver's own ROS side (one rclpy Context per DDS domain)
+# ---------------------------------------------------------------------------------------------
+
+class Link:
+    """An rclpy Context on ``domain`` with the driver's node, spun in a thread.
+
+    It watches ``control_surfaces/state`` (best effort: never slows the simulator; every sample is
+    stamped, so what was lost is counted), keeps the latest ``/diagnostics`` and the latched trim,
+    and pauses the simulator from the state callback as soon as the sim time reaches ``end_ns``.
+    """
+
+    def __init__(self, domain):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
+        from diagnostic_msgs.msg import DiagnosticArray
+        from sensor_msgs.msg import JointState
+        from std_srvs.srv import SetBool
+
+        self.rclpy = rclpy
+        self.domain = domain
+        self.ctx = rclpy.Context()
+        # no rclpy signal handlers: Ctrl-C stays a KeyboardInterrupt of the driver, which stops the children
+        rclpy.init(context=self.ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+        self.name = f'flexgust_demo_d{domain}'  # one node per domain: distinct names for rosout
+        self.node = rclpy.create_node(self.name, context=self.ctx)
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+        self.lock = threading.Lock()
+        self.end_ns = None
+        self.samples = []  # (stamp_ns, positions) of control_surfaces/state
+        self.first_wall = self.last_wall = None
+        self.names = None
+        self.trim = None
+        self.diag = None  # (wall time, {key: value})
+        self.pause_future = None
+        self._SetBool = SetBool
+        self._pause = self.node.create_client(SetBool, '/pause')
+        best_effort = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.node.create_subscription(JointState, '/control_surfaces/state', self._on_state, best_effort)
+        self.node.create_subscription(JointState, '/control_surfaces/trim', self._on_trim, latched)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag,
+                                      QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self._thread = threading.Thread(target=self._spin, name=f'rclpy domain {domain}', daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: BLE001 - shutting the context down ends the spin
+            pass
+
+    # callbacks (executor thread) --------------------------------------------------------------
+    def _on_state(self, msg):
+        t_ns = msg.header.stamp.sec * _NS + msg.header.stamp.nanosec
+        now = time.monotonic()
+        with self.lock:
+            if self.end_ns is None:
+                return
+            if self.names is None:
+                self.names = list(msg.name)
+            self.samples.append((t_ns, tuple(msg.position)))
+            if self.first_wall is None:
+                self.first_wall = (now, t_ns)
+            self.last_wall = (now, t_ns)
+            if t_ns >= self.end_ns and self.pause_future is None:
+                self.pause_future = self._pause.call_async(self._SetBool.Request(data=True))
+
+    def _on_trim(self, msg):
+        with self.lock:
+            self.trim = dict(zip(msg.name, msg.position))
+
+    def _on_diag(self, msg):
+        for s in msg.status:
+            if s.name == DIAGNOSTIC_NAME:
+                with self.lock:
+                    self.diag = (time.monotonic(), {kv.key: kv.value for kv in s.values})
+
+    # main thread ------------------------------------------------------------------------------
+    def others(self):
+        """Names of the nodes of other processes visible in this domain."""
+        return [n for n in self.node.get_node_names() if n != self.name]
+
+    def arm(self, end_ns):
+        with self.lock:
+            self.end_ns = int(end_ns)
+            self.samples = []
+            self.first_wall = self.last_wall = None
+            self.pause_future = None
+
+    def call(self, srv_type, name, request, timeout, alive):
+        """A service call; ``alive()`` raises if a child died meanwhile.  Returns the response."""
+        cli = self.node.create_client(srv_type, name)
+        try:
+            end = time.monotonic() + timeout
+            while not cli.service_is_ready():
+                alive()
+                if time.monotonic() > end:
+                    raise DemoError(f'service {name} is not available (domain {self.domain})')
+                time.sleep(0.05)
+            fut = cli.call_async(request)
+            while not fut.done():
+                alive()
+                if time.monotonic() > end:
+                    raise DemoError(f'service {name} did not answer within {timeout:g} s')
+                time.sleep(0.02)
+            res = fut.result()
+            if res is None:
+                raise DemoError(f'service {name} failed: {fut.exception()}')
+            return res
+        finally:
+            self.node.destroy_client(cli)
+
+    def pause_ready(self):
+        return self._pause.service_is_ready()
+
+    def close(self):
+        try:
+            self.executor.shutdown(timeout_sec=2.0)
+            self.node.destroy_node()
+        finally:
+            self.rclpy.try_shutdown(context=self.ctx)
+            self._thread.join(timeout=3.0)
+
+
+def pick_domains(n, say):
+    """``n`` DDS domain ids: ``$FLEXGUST_DEMO_DOMAIN_ID`` and the next ones, or random ones in 1..100
+    where no other ROS node answers within 0.5 s.  Returns ``[(domain, Link), ...]``."""
+    given = os.environ.get(DOMAIN_ENV, '').strip()
+    if given:
+        try:
+            first = int(given)
+        except ValueError:
+            raise DemoError(f'{DOMAIN_ENV}={given!r}: expected an integer') from None
+        if not 0 <= first <= 232 - n:
+            raise DemoError(f'{DOMAIN_ENV}={first}: expected 0..{232 - n} (run B uses the next id)')
+        return [(d, Link(d)) for d in range(first, first + n)]
+    rng = random.SystemRandom()
+    chosen = []
+    try:
+        for _ in range(n):
+            for attempt in range(6):
+                d = rng.choice([d for d in range(1, 101) if d not in {c for c, _ in chosen}])
+                link = Link(d)
+                time.sleep(0.5)
+                busy = link.others()
+                if not busy or attempt == 5:
+                    if busy:
+                        say(f'note: DDS domain {d} already has nodes ({", ".join(busy)}); using it anyway')
+                    chosen.append((d, link))
+                    break
+                link.close()
+    except BaseException:
+        for _, link in chosen:
+            link.close()
+        raise
+    return chosen
+
+
+# ---------------------------------------------------------------------------------------------
+# one run: a simulator and a controller on a domain of their own
+# ---------------------------------------------------------------------------------------------
+
+class Run:
+    def __init__(self, key, title, domain, link, enabled, rrd, opts, log_dir, echo):
+        self.key, self.title, self.domain, self.link = key, title, domain, link
+        self.enabled = enabled
+        self.rrd = rrd
+        params = {'time_mode': 'lockstep', 'gust.model': 'non_uniform', 'gust.seed': int(opts.seed),
+                  'start_paused': True, 'duration_s': 0.0, 'max_steps': 0,
+                  'rerun.mode': 'file' if rrd else 'off'}
+        if rrd:
+            params['rerun.path'] = str(rrd)
+        if getattr(opts, 'config', None):
+            params['aircraft_config'] = str(Path(opts.config).expanduser().resolve())
+        env = ros_env(domain)
+        self.children = []
+        self.sim = self._start(f'sim {key}', 'flexgust_ros.ros.node', _ros_args(_config_file('flexgust_node.yaml'),
+                                                                                 params), env, log_dir, echo)
+        self.gla = self._start(f'gla {key}', 'flexgust_ros.ros.gla_controller',
+                               _ros_args(_config_file('gla_controller.yaml'), {'enabled': bool(enabled)}), env,
+                               log_dir, echo)
+
+    def _start(self, *args):
+        child = Child(*args)
+        self.children.append(child)
+        return child
+
+    def alive(self):
+        for c in self.children:
+            rc = c.returncode()
+            if rc is not None:
+                raise DemoError(f'{c.name} ({c.popen.args[2]}) {_exit_text(rc)} during the {self.title} run', c)
+
+    def ready(self):
+        """The simulator serves /pause and sent its trim; the controller publishes commands."""
+        with self.link.lock:
+            trim = self.link.trim is not None
+        return (trim and self.link.pause_ready()
+                and self.link.node.count_publishers('/control_surfaces/command') > 0)
+
+    def fly(self, duration_s, deadline, say):
+        """Unpause, fly ``duration_s`` of sim time, pause; returns the run's numbers."""
+        from std_srvs.srv import SetBool, Trigger
+
+        link = self.link
+        end_ns = int(round(duration_s * _NS))
+        link.arm(end_ns)
+        res = link.call(SetBool, '/pause', SetBool.Request(data=False), 30.0, self.alive)
+        if not res.success:
+            raise DemoError(f'/pause false failed in the {self.title} run: {res.message}')
+        wall0 = time.monotonic()
+        marks = [duration_s * f for f in (0.25, 0.5, 0.75)]
+        last_count, last_change = 0, wall0
+        while True:
+            self.alive()
+            now = time.monotonic()
+            if now > deadline:
+                raise DemoError(f'wall timeout: the {self.title} run is at t = {self._t_s():.2f} s of '
+                                f'{duration_s:g} s after {now - wall0:.0f} s')
+            with link.lock:
+                fut = link.pause_future
+                count = len(link.samples)
+            if fut is not None and fut.done():
+                break
+            if count != last_count:
+                last_count, last_change = count, now
+            elif now - last_change > STALL_S:
+                raise DemoError(f'the {self.title} run stopped stepping at t = {self._t_s():.2f} s (no '
+                                f'control_surfaces/state for {STALL_S:g} s; '
+                                + ('is the controller connected?)' if not count else 'lockstep stalled)'))
+            while marks and self._t_s() >= marks[0]:
+                say(f'  t = {marks.pop(0):g} s of {duration_s:g} s ({now - wall0:.1f} s wall)')
+            time.sleep(0.05)
+        res = fut.result()
+        if res is None or not res.success:
+            raise DemoError(f'/pause true failed in the {self.title} run: {getattr(res, "message", fut.exception())}')
+        # wait until the stream is quiet (paused), then for a /diagnostics report made after that
+        quiet_since = None
+        end = time.monotonic() + 20.0
+        while True:
+            self.alive()
+            with link.lock:
+                last = link.last_wall[0]
+            now = time.monotonic()
+            if now - last > 0.5:
+                quiet_since = now
+                break
+            if now > end:
+                raise DemoError(f'the {self.title} run did not pause')
+            time.sleep(0.05)
+        end = time.monotonic() + 20.0
+        while True:
+            self.alive()
+            with link.lock:
+                diag = link.diag
+            if diag is not None and diag[0] > quiet_since and diag[1].get('state') == 'paused':
+                break
+            if time.monotonic() > end:
+                raise DemoError(f'no /diagnostics report of the paused simulator in the {self.title} run '
+                                f'(last: {diag[1].get("state") if diag else None})')
+            time.sleep(0.05)
+        res = link.call(Trigger, '/compute_rms', Trigger.Request(), RMS_TIMEOUT_S, self.alive)
+        try:
+            doc = json.loads(res.message)
+        except ValueError:
+            raise DemoError(f'/compute_rms answered something that is not JSON: {res.message[:200]!r}') from None
+        if not res.success:
+            raise DemoError(f'/compute_rms failed in the {self.title} run: {doc.get("error", res.message)}')
+        with link.lock:
+            samples = list(link.samples)
+            (w0, t0), (w1, t1) = link.first_wall, link.last_wall
+            names, trim = link.names, dict(link.trim)
+        steps = int(doc['steps'])
+        dt_ns = int(round(doc['t_s'] * _NS / steps))
+        d = diag[1]
+        out = {
+            'steps': steps,
+            't_s': doc['t_s'],
+            'dt_s': dt_ns / _NS,
+            'wall_s': w1 - w0,
+            'steps_per_s': (t1 - t0) / dt_ns / (w1 - w0) if w1 > w0 else None,
+            'lockstep_timeouts': int(d.get('lockstep_timeouts', 0)),
+            'lockstep_stamp_mismatch': int(d.get('lockstep_stamp_mismatch', 0)),
+            'commands_accepted': int(d.get('commands.accepted', 0)),
+            'commands_stale_fallback': int(d.get('commands.stale_fallback', 0)),
+            'surface_state_samples': len(samples),
+            'compute_rms': doc,
+        }
+        out['flap'] = flap_cost(samples, names, trim, dt_ns, steps)
+        return out
+
+    def _t_s(self):
+        with self.link.lock:
+            return self.link.last_wall[1] / _NS if self.link.last_wall else 0.0
+
+    def stop(self):
+        """SIGINT to the simulator, then to the controller; both must exit with status 0."""
+        bad = []
+        for c in (self.sim, self.gla):
+            rc = c.stop()
+            if rc != 0:
+                bad.append((c, rc))
+        if bad:
+            c, rc = bad[0]
+            raise DemoError(f'{c.name} {_exit_text(rc)} after SIGINT (expected status 0)', c)
+
+    def kill(self):
+        for c in self.children:
+            try:
+                c.stop(timeout=10.0)
+            except Exception:  # noqa: BLE001 - best effort in cleanup
+                pass
+
+
+def _exit_text(rc):
+    if rc < 0:
+        try:
+            return f'was killed by {signal.Signals(-rc).name}'
+        except ValueError:
+            return f'was killed by signal {-rc}'
+    return f'exited with status {rc}'
+
+
+def flap_cost(samples, names, trim, dt_ns, steps, surface='flap_left_outer'):
+    """Deflection statistics of ``surface`` from the received ``control_surfaces/state`` samples [deg]."""
+    if not samples or names is None or surface not in names:
+        return {'surface': surface, 'samples': len(samples), 'steps': steps}
+    i = names.index(surface)
+    t = np.array([s[0] for s in samples], dtype=np.int64)
+    x = np.array([s[1][i] for s in samples])
+    order = np.argsort(t, kind='stable')
+    t, x = t[order], x[order]
+    consecutive = np.diff(t) == dt_ns
+    rate = np.diff(x)[consecutive] / (dt_ns / _NS)
+    return {
+        'surface': surface,
+        'samples': int(t.size),
+        'steps': steps,
+        'rate_pairs': int(consecutive.sum()),
+        'rms_about_mean_deg': math.degrees(float(x.std())),
+        'rate_rms_deg_per_s': math.degrees(float(np.sqrt(np.mean(rate ** 2)))) if rate.size else None,
+        'peak_from_trim_deg': math.degrees(float(np.abs(x - trim[surface]).max())) if surface in trim else None,
+        'trim_deg': math.degrees(trim[surface]) if surface in trim else None,
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# the demo
+# ---------------------------------------------------------------------------------------------
+
+def _signals_to_exceptions():
+    """SIGTERM and SIGHUP raise Interrupted in the main thread; returns a restore function."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+
+    def fire(signum, frame):
+        raise Interrupted(signal.Signals(signum).name)
+
+    old = {s: signal.signal(s, fire) for s in (signal.SIGTERM, signal.SIGHUP)}
+    return lambda: [signal.signal(s, h) for s, h in old.items()]
+
+
+def _rerun_command():
+    exe = shutil.which('rerun')
+    if exe:
+        return 'rerun'
+    venv = Path(sys.executable).parent / 'rerun'
+    if venv.exists():
+        try:
+            return str(venv.relative_to(Path.cwd()))
+        except ValueError:
+            return str(venv)
+    return 'rerun'
+
+
+def _shown_path(p):
+    try:
+        return str(Path(p).resolve().relative_to(Path.cwd()))
+    except ValueError:
+        return str(p)
+
+
+def run_demo(opts, say):
+    """Run A (open loop) and run B (closed loop); returns the result document.  Raises DemoError."""
+    check_options(opts)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # the driver's own contexts
+    os.environ.pop('ROS_LOCALHOST_ONLY', None)
+    wall0 = time.monotonic()
+    wall_timeout_s = wall_timeout(opts)
+    deadline = wall0 + wall_timeout_s
+    rrd = Path(opts.rrd).expanduser().resolve()
+    rrd.parent.mkdir(parents=True, exist_ok=True)
+    if rrd.exists():
+        rrd.unlink()
+    gla_params = _yaml_params(_config_file('gla_controller.yaml'))
+    log_dir = Path(tempfile.mkdtemp(prefix='flexgust_demo_'))
+    echo = None if opts.quiet_children else say
+    runs = {}
+    links = []
+    ok = False
+    try:
+        (da, la), (db, lb) = pick_domains(2, say)
+        links = [la, lb]
+        say(f'DDS domains {da} (open loop) and {db} (closed loop), discovery on this machine only'
+            + (f'; child logs in {log_dir} (kept if the demo fails)' if opts.quiet_children else ''))
+        say('starting flexgust_sim and flexgust_gla_controller for both runs (each simulator trims, '
+            'linearizes and builds its integrator: 5-40 s) ...')
+        runs['open'] = Run('A', 'open-loop', da, la, False, None, opts, log_dir, echo)
+        runs['closed'] = Run('B', 'closed-loop', db, lb, True, rrd, opts, log_dir, echo)
+        while not all(r.ready() for r in runs.values()):
+            for r in runs.values():
+                r.alive()
+            if time.monotonic() > deadline:
+                raise DemoError(f'wall timeout: the nodes were not ready after {wall_timeout_s:g} s')
+            time.sleep(0.1)
+        time.sleep(0.5)  # the latched trim and stations reach the controllers
+        startup_s = time.monotonic() - wall0
+        say(f'ready in {startup_s:.1f} s')
+        results = {}
+        for key, text in (('open', 'run A, open loop (controller enabled: false, it answers with trim)'),
+                          ('closed', f'run B, closed loop (controller enabled: true), recording {_shown_path(rrd)}')):
+            say(f'{text}: {opts.duration_s:g} s of flight in lockstep ...')
+            r = runs[key]
+            results[key] = res = r.fly(opts.duration_s, deadline, say)
+            say(f'  {res["steps"]} steps (t = {res["t_s"]:g} s) in {res["wall_s"]:.1f} s wall: '
+                f'{res["steps_per_s"]:.0f} steps/s, lockstep timeouts {res["lockstep_timeouts"]}')
+            r.stop()
+            r.alive = lambda: None  # stopped on purpose
+        if not rrd.is_file():
+            raise DemoError(f'the closed-loop simulator wrote no recording at {rrd}')
+        ok = True
+    except DemoError as exc:
+        child = exc.args[1] if len(exc.args) > 1 else None
+        if opts.quiet_children:
+            for r in runs.values():
+                for c in r.children:
+                    if child is None or c is child:
+                        print(f'--- last lines of {c.name} ({c.log_path}) ---\n{c.tail()}\n---', file=sys.stderr)
+        raise DemoError(exc.args[0]) from None
+    finally:
+        for r in runs.values():
+            r.kill()
+        for link in links:
+            link.close()
+        if ok or not opts.quiet_children:  # kept (and named) when a quiet run failed
+            shutil.rmtree(log_dir, ignore_errors=True)
+    return _document(opts, results, startup_s, time.monotonic() - wall0, rrd, (da, db), gla_params)
+
+
+def _document(opts, results, startup_s, wall_s, rrd, domains, gla_params):
+    a, b = results['open'], results['closed']
+    rms_a, rms_b = a['compute_rms'], b['compute_rms']
+    by_alias = {e['alias']: name for name, e in rms_a['outputs'].items()}
+    outputs = {}
+    for alias, quantity in OUTPUTS:
+        name = by_alias.get(alias)
+        if name is None:
+            continue
+        ea, eb = rms_a['outputs'][name], rms_b['outputs'][name]
+        pred = ea['predicted_rms']
+        se = lambda e: e['ratio_standard_error'] * pred if e['ratio_standard_error'] is not None else None  # noqa: E731
+        open_rms, closed_rms = ea['time_domain_rms'], eb['time_domain_rms']
+        outputs[name] = {
+            'alias': alias, 'quantity': quantity, 'unit': ea['unit'],
+            'predicted_rms': pred, 'n0_hz': ea['n0_hz'],
+            'open_loop_rms': open_rms, 'open_loop_rms_standard_error': se(ea),
+            'ratio': ea['ratio'], 'ratio_standard_error': ea['ratio_standard_error'],
+            'closed_loop_rms': closed_rms, 'closed_loop_rms_standard_error': se(eb),
+            'reduction': (1.0 - closed_rms / open_rms) if open_rms else None,
+        }
+    return {
+        'duration_s': opts.duration_s,
+        'seed': opts.seed,
+        'gust': rms_a['gust'],
+        'dt_s': a['dt_s'],
+        'domains': {'open_loop': domains[0], 'closed_loop': domains[1]},
+        'startup_wall_s': startup_s,
+        'total_wall_s': wall_s,
+        'controller': {k: gla_params.get(k) for k in ('gain_rad_per_nm', 'lowpass_hz', 'mean_time_constant_s',
+                                                      'authority_rad', 'inner_ratio', 'station')},
+        'outputs': outputs,
+        'open_loop': {k: v for k, v in a.items() if k != 'compute_rms'},
+        'closed_loop': {k: v for k, v in b.items() if k != 'compute_rms'},
+        'compute_rms': {'open_loop': rms_a, 'closed_loop': rms_b},
+        'rrd': {'path': str(rrd), 'bytes': rrd.stat().st_size, 'open_with': f'{_rerun_command()} {_shown_path(rrd)}'},
+        'rms_note': 'RMS about the record mean over the whole run from t = 0 (the node\'s compute_rms); '
+                    'predicted = frequency domain (open loop, the linear model); reduction = 1 - closed / open',
+    }
+
+
+def _fmt(v, width, digits=4):
+    if v is None:
+        return f'{"-":>{width}}'
+    decimals = max(0, digits - 1 - math.floor(math.log10(abs(v)))) if v and math.isfinite(v) else digits - 1
+    return f'{v:>{width}.{decimals}f}'
+
+
+def print_report(doc, say):
+    g = doc['gust']
+    a, b = doc['open_loop'], doc['closed_loop']
+    say('')
+    say(f'RMS cross-check, open loop: frequency domain (compute_rms, linear model) vs time domain (run A, '
+        f'{a["steps"]} steps = {a["t_s"]:g} s)')
+    say(f'  {"output":<7} {"quantity":<23} {"unit":<4} {"predicted":>10} {"time domain":>12}   ratio +- s.e.')
+    for name, o in doc['outputs'].items():
+        ratio = '-' if o['ratio'] is None else f'{o["ratio"]:.3f}'
+        if o['ratio_standard_error'] is not None:
+            ratio += f' +- {o["ratio_standard_error"]:.3f}'
+        say(f'  {name:<7} {o["quantity"]:<23} {o["unit"]:<4} {_fmt(o["predicted_rms"], 10)} '
+            f'{_fmt(o["open_loop_rms"], 12)}   {ratio}')
+    say(f'  (gust {g["model"]}, sigma {g["sigma_mps"]:g} m/s, L {g["length_scale_m"]:g} m, seed {g["seed"]}; '
+        'ratio = time domain / predicted, batch-means standard error of 10 s blocks)')
+    say('')
+    say(f'Gust load alleviation: same seed, same turbulence; RMS about the mean, open loop (run A, {a["steps"]} '
+        f'steps) vs closed loop (run B, {b["steps"]} steps)')
+    say(f'  {"output":<7} {"quantity":<23} {"unit":<4} {"open loop":>10} {"closed loop":>12}   reduction')
+    for name, o in doc['outputs'].items():
+        red = o['reduction']
+        text = '-' if red is None else f'{100 * red:+.1f} %' + (' (higher: worse)' if red < 0 else '')
+        say(f'  {name:<7} {o["quantity"]:<23} {o["unit"]:<4} {_fmt(o["open_loop_rms"], 10)} '
+            f'{_fmt(o["closed_loop_rms"], 12)}   {text}')
+    f = b['flap']
+    c = doc['controller']
+    say('')
+    if 'rms_about_mean_deg' in f:
+        auth = c.get('authority_rad')
+        say(f'Flap cost, closed loop ({f["surface"]}; the right outer flap moves the same, the inner flaps '
+            f'opposite, inner_ratio {c.get("inner_ratio", 1):g}): {f["samples"]} of {f["steps"]} '
+            'control_surfaces/state samples received (best effort)')
+        rate = '-' if f['rate_rms_deg_per_s'] is None else f'{f["rate_rms_deg_per_s"]:.2f}'
+        peak = '-' if f['peak_from_trim_deg'] is None else f'{f["peak_from_trim_deg"]:.2f}'
+        say(f'  RMS about the mean {f["rms_about_mean_deg"]:.2f} deg, rate RMS {rate} deg/s, peak {peak} deg from '
+            f'trim' + (f' (authority {math.degrees(auth):.2f} deg)' if auth else ''))
+    else:
+        say(f'Flap cost: no control_surfaces/state samples of {f["surface"]} received')
+    say(f'Lockstep: open loop {a["steps_per_s"]:.0f} steps/s, closed loop {b["steps_per_s"]:.0f} steps/s (with the '
+        f'rerun file sink); lockstep timeouts {a["lockstep_timeouts"]} and {b["lockstep_timeouts"]}')
+    for key, r in (('open loop', a), ('closed loop', b)):
+        if r['lockstep_timeouts']:
+            say(f'WARNING: {r["lockstep_timeouts"]} lockstep steps of the {key} run timed out (no answer within '
+                'lockstep_timeout_s: the simulator stepped with the last command held); the runs are not exactly '
+                'the lockstep protocol')
+    rrd = doc['rrd']
+    say(f'Recording: {rrd["path"]} ({rrd["bytes"] / 1e6:.1f} MB); open it with: {rrd["open_with"]}')
+    say(f'Wall time {doc["total_wall_s"]:.0f} s (start-up {doc["startup_wall_s"]:.0f} s)')
+
+
+def rclpy_missing():
+    """None, or one line saying why rclpy cannot be imported."""
+    try:
+        import rclpy  # noqa: F401
+    except ImportError as exc:
+        return f'rclpy is not importable ({exc}); run `make venv` (or use `flexgust demo --no-ros`)'
+    return None
+
+
+def run_cli(opts, say=None, json_out=False):
+    """Run the demo and print it; returns (document, exit status).  Errors are one line on stderr."""
+    if say is None:
+        stream = sys.stderr if json_out else sys.stdout
+
+        def say(text):
+            print(text, file=stream, flush=True)
+    try:
+        check_options(opts)
+    except ValueError as exc:
+        print(f'flexgust demo: error: {exc}', file=sys.stderr)
+        return None, 2
+    missing = rclpy_missing()
+    if missing:
+        print(f'flexgust demo: error: {missing}', file=sys.stderr)
+        return None, 1
+    restore = _signals_to_exceptions()
+    try:
+        doc = run_demo(opts, say)
+    except DemoError as exc:
+        print(f'flexgust demo: error: {exc}', file=sys.stderr)
+        return None, 1
+    except (KeyboardInterrupt, Interrupted) as exc:
+        print(f'flexgust demo: interrupted ({str(exc) or "SIGINT"}); the nodes were stopped', file=sys.stderr)
+        return None, 130
+    finally:
+        restore()
+    if not json_out:
+        print_report(doc, say)
+    return doc, 0
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog='python -m flexgust_ros.ros.demo', description=__doc__.splitlines()[0])
+    add_arguments(p)
+    p.add_argument('--config', metavar='FILE', help="aircraft YAML (default: the paper's aircraft)")
+    p.add_argument('--json', action='store_true', help='print one JSON document of all numbers')
+    opts = p.parse_args(argv)
+    doc, status = run_cli(opts, json_out=opts.json)
+    if doc is not None and opts.json:
+        json.dump(doc, sys.stdout, indent=2, allow_nan=False, default=float)
+        sys.stdout.write('\n')
+    return status
+
+
+if __name__ == '__main__':
+    sys.exit(main())
