@@ -440,8 +440,11 @@ class CommandState:
         self.deflection = self.trim_deflection.copy()
         self.thrust = self.trim_thrust.copy()
         self.deflection_t_ns = np.full(self.deflection.size, -1, dtype=np.int64)  # -1: never commanded
+        self._oldest_ns = -1  # the oldest stamp among the commanded surfaces (-1: none): a cheap stale test
         self.thrust_t_ns = -1
+        # bumped whenever the effective value may change: the simulator is commanded only then
         self.thrust_version = getattr(self, 'thrust_version', 0) + 1
+        self.deflection_version = getattr(self, 'deflection_version', 0) + 1
 
     def set_deflections(self, idx, values, t_ns):
         v = np.clip(values, -self.limit_rad, self.limit_rad)
@@ -450,6 +453,8 @@ class CommandState:
             self.counts['clamped'] += 1
         self.deflection[idx] = v
         self.deflection_t_ns[idx] = t_ns
+        self._oldest_ns = int(self.deflection_t_ns[self.deflection_t_ns >= 0].min())
+        self.deflection_version += 1
         self.counts['accepted'] += 1
         return n_clamped
 
@@ -467,11 +472,14 @@ class CommandState:
     def effective(self, t_ns, timeout_ns):
         """Deflections and thrust for the step at ``t_ns`` (stale values revert to trim)."""
         if timeout_ns > 0:
-            stale = (self.deflection_t_ns >= 0) & (t_ns - self.deflection_t_ns > timeout_ns)
-            if stale.any():
+            if self._oldest_ns >= 0 and t_ns - self._oldest_ns > timeout_ns:
+                stale = (self.deflection_t_ns >= 0) & (t_ns - self.deflection_t_ns > timeout_ns)
                 self.counts['stale_fallback'] += int(np.count_nonzero(stale))
                 self.deflection[stale] = self.trim_deflection[stale]
                 self.deflection_t_ns[stale] = -1
+                kept = self.deflection_t_ns[self.deflection_t_ns >= 0]
+                self._oldest_ns = int(kept.min()) if kept.size else -1
+                self.deflection_version += 1
             if self.thrust_t_ns >= 0 and t_ns - self.thrust_t_ns > timeout_ns:
                 self.counts['thrust_stale_fallback'] += 1
                 self.thrust[:] = self.trim_thrust
@@ -589,6 +597,7 @@ class FlexgustNode(Node):
         self._setup_surfaces()
         self._k = 0
         self._thrust_version = self._cmd.thrust_version
+        self._deflection_version = None
         self._paused = bool(self._p('start_paused'))
         self._busy = None  # 'reset' | None: stepping suspended while a worker owns the simulator
         self._retrim_running = False
@@ -824,7 +833,9 @@ class FlexgustNode(Node):
         sim = self._sim
         t_ns = self._k * self._dt_ns
         deflection, thrust = self._cmd.effective(t_ns, self._live['command_timeout_ns'])
-        sim.command(deflection)
+        if self._deflection_version != self._cmd.deflection_version:  # (validation and copy: ~12 us)
+            sim.command(deflection)
+            self._deflection_version = self._cmd.deflection_version
         if self._thrust_version != self._cmd.thrust_version:
             sim.thrust_n = thrust.copy()  # the simulator's settable per-motor thrust [N]
             self._thrust_version = self._cmd.thrust_version
@@ -1184,6 +1195,7 @@ class FlexgustNode(Node):
         self._halt()
         self._built = result
         self._sim = result.sim
+        self._deflection_version = None  # command the new simulator at its first step
         self._pending.clear()
         self._cmd.reset(self._sim.trim_controls_rad, self._sim.trim_thrust_n)
         self._cmd.limit_rad = self._sim.deflection_limit_rad
