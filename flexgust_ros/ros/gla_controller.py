@@ -30,6 +30,7 @@ computational delay, as in any sampled controller.
 
 from __future__ import annotations
 
+import gc
 import math
 import sys
 
@@ -260,6 +261,8 @@ def main(args=None):
         node = GlaController()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        gc.collect()
+        gc.freeze()  # start-up objects out of the cyclic collector's passes (ms pauses in the loop)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

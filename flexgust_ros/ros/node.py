@@ -23,6 +23,7 @@ place the elastic shape at the reference node without the rigid attitude perturb
 from __future__ import annotations
 
 import collections
+import gc
 import dataclasses
 import json
 import math
@@ -1260,6 +1261,10 @@ def main(args=None):
         node = FlexgustNode()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        # the start-up's objects (model, modal matrices, interfaces) out of the cyclic collector's
+        # sight: its full passes over them were pauses of milliseconds in the stepping loop
+        gc.collect()
+        gc.freeze()
         # spin_once in a loop, not spin_until_future_complete: in rclpy 7.1 that adds a done
         # callback to the future on every executor turn, so memory grows until the future is done
         # (25 MB per 100 000 turns measured)
