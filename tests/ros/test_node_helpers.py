@@ -51,7 +51,7 @@ def timeout(seconds):
 
 
 def module_domain_id():
-    """A DDS domain id in 101..200, different for each module of this process."""
+    """A DDS domain id in 101..200, different on every call in this process (one per test or module)."""
     return 101 + (os.getpid() * 13 + next(_module_counter)) % 100
 
 
@@ -232,6 +232,7 @@ def per_test_timeout(request):
     """Every test of a module that imports this fixture fails after ``@timeout(s)`` seconds
     (default: the module's ``TEST_TIMEOUT_S``, else 120 s)."""
     seconds = getattr(request.function, 'timeout_s', getattr(request.module, 'TEST_TIMEOUT_S', 120.0))
+    seconds += getattr(request.module, 'SETUP_S', 0.0)  # a module whose tests start their own nodes
     with alarm_timeout(seconds, request.node.name):
         yield
 

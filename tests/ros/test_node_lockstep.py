@@ -1,9 +1,10 @@
 """Lockstep: flexgust_node and flexgust_gla_controller in two processes close the loop.
 
-One simulator (non-uniform turbulence, seed 5) and one controller process for the module.  Runs are
-separated with pause + reset (t back to 0, same seed): open loop (controller answering with trim),
-closed loop, open loop again.  The two open-loop runs must be identical, the closed loop must lower
-the midspan bending-moment RMS.  Then the controller is stopped (SIGSTOP) to see the timeouts.
+Every test starts one simulator (non-uniform turbulence, seed 5) and one controller process on a DDS
+domain of its own.  Runs within a test are separated with pause + reset (t back to 0, same seed):
+two open-loop runs (controller answering with trim) must be identical, a closed-loop run must lower
+the midspan bending-moment RMS against an open-loop one; a stopped controller (SIGSTOP) shows the
+timeouts; SIGTERM/SIGINT leave a valid recording.
 """
 from __future__ import annotations
 
@@ -14,12 +15,13 @@ import time
 import numpy as np
 import pytest
 
-from test_node_helpers import (STARTUP_S, Ros, alarm_timeout, assert_recording_covers, diag_values,  # noqa: F401
-                               module_domain_id,
-                               per_test_timeout, require_rclpy, ros_env_for, start_gla, start_sim, timeout,
-                               wait_until)
+from test_node_helpers import (STARTUP_S, Ros, assert_recording_covers, diag_values,  # noqa: F401
+                               module_domain_id, per_test_timeout, require_rclpy, ros_env_for, start_gla, start_sim,
+                               timeout, wait_until)
 
 TEST_TIMEOUT_S = 120.0
+#: [s] added to every test's timeout: the start-up of its simulator and controller
+SETUP_S = STARTUP_S + 60.0
 SEED = 5
 DT_S = 0.01
 N_RUN = 3000  # steps per run (30 s of flight)
@@ -31,8 +33,8 @@ LOCKSTEP_TIMEOUT_STOPPED_S = 0.15
 COMMAND_TIMEOUT_STOPPED_S = 0.05
 
 
-@pytest.fixture(scope='module')
-def loop(tmp_path_factory):
+@pytest.fixture
+def loop(tmp_path):
     require_rclpy()
     from nav_msgs.msg import Odometry
     from rosgraph_msgs.msg import Clock
@@ -41,16 +43,16 @@ def loop(tmp_path_factory):
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    tmp = tmp_path_factory.mktemp('lockstep')
-    domain = module_domain_id()
+    domain = module_domain_id()  # a new domain id on every call: one per test
     env = ros_env_for(domain)
-    with alarm_timeout(STARTUP_S + 60, 'lockstep fixture'):
-        sim = start_sim(env, tmp, time_mode='lockstep', dt_s=DT_S, gust__model='non_uniform', gust__seed=SEED,
-                        lockstep_timeout_s=LOCKSTEP_TIMEOUT_S, command_timeout_s=COMMAND_TIMEOUT_S, start_paused=True,
-                        rerun__mode='file', rerun__path=str(tmp / 'lockstep.rrd'), markers_rate_hz=0.0,
-                        diagnostics_rate_hz=4.0)
-        gla = start_gla(env, tmp, enabled=False)
-        ros = Ros(domain)
+    rrd = tmp_path / 'lockstep.rrd'
+    # (the per-test timeout, SETUP_S included, bounds the start-up)
+    sim = start_sim(env, tmp_path, time_mode='lockstep', dt_s=DT_S, gust__model='non_uniform', gust__seed=SEED,
+                    lockstep_timeout_s=LOCKSTEP_TIMEOUT_S, command_timeout_s=COMMAND_TIMEOUT_S, start_paused=True,
+                    rerun__mode='file', rerun__path=str(rrd), markers_rate_hz=0.0, diagnostics_rate_hz=4.0)
+    gla = start_gla(env, tmp_path, enabled=False)
+    ros = Ros(domain)
+    try:
         rec = {
             'clock': ros.record(Clock, '/clock', keep=20000),
             'odom': ros.record(Odometry, 'odom', keep=20000),
@@ -64,11 +66,11 @@ def loop(tmp_path_factory):
         assert sim.wait_for_log('ready in', STARTUP_S), sim.log()
         assert gla.wait_for_log('gain', 30), gla.log()
         assert wait_until(lambda: ros.node.count_publishers('/odom') > 0, 20)
-    state = {'sim': sim, 'gla': gla, 'ros': ros, 'rec': rec, 'runs': {}, 'rrd': tmp / 'lockstep.rrd'}
-    yield state
-    ros.close()
-    gla.stop()
-    sim.stop()
+        yield {'sim': sim, 'gla': gla, 'ros': ros, 'rec': rec, 'rrd': rrd}
+    finally:
+        ros.close()
+        gla.stop()
+        sim.stop()
 
 
 def _quiet(rec, timeout_s=10.0, settle_s=0.4):
@@ -128,7 +130,6 @@ def test_lockstep_closes_the_loop_deterministically(loop):
     identical; every step was answered with the stamp of the state it answers."""
     a = _run(loop, enabled=False)
     b = _run(loop, enabled=False)
-    loop['runs']['open'] = a
     for run in (a, b):
         assert np.array_equal(run['stamps'], np.arange(N_RUN) * int(DT_S * 1e9))
         assert set(run['stamps'].tolist()) <= set(run['command_stamps'])  # each state answered
@@ -143,9 +144,7 @@ def test_lockstep_closes_the_loop_deterministically(loop):
 def test_gla_controller_reduces_the_midspan_bending_moment(loop):
     """Same seed, open loop vs closed loop: the controller lowers the RMS of M2@16r (about its mean,
     after the first 2 s), at a modest flap activity."""
-    if 'open' not in loop['runs']:
-        loop['runs']['open'] = _run(loop, enabled=False)
-    a = loop['runs']['open']
+    a = _run(loop, enabled=False)
     c = _run(loop, enabled=True)
     assert int(c['diag']['lockstep_timeouts']) == 0, c['diag']
     m_open, m_closed = _m2(a)[SKIP:], _m2(c)[SKIP:]
@@ -232,6 +231,7 @@ def test_a_silent_controller_gets_timeouts_then_trim(loop):
 def test_sigterm_and_sigint_exit_zero_and_the_recording_is_valid(loop):
     from flexgust_ros.recording.rerun_sink import read_entity
 
+    _run(loop, enabled=True)  # 3000 closed-loop steps to record (paused at the end)
     assert loop['sim'].stop(signal.SIGTERM) == 0, loop['sim'].log()
     assert loop['gla'].stop(signal.SIGINT) == 0, loop['gla'].log()
     last = loop['rec']['clock'][-1][1].clock

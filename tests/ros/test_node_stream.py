@@ -1,8 +1,8 @@
 """flexgust_node streaming in realtime mode, seen from another process.
 
-One node process for the module (uniform gust, seed 11, started paused so the first step is seen);
-the same simulation is built in the test process with the library, for the comparisons.  The tests
-run in file order: the library comparison first (before any command is sent), SIGINT last.
+Every test starts its own node process (uniform gust, seed 11, started paused so the first step is
+seen) on its own DDS domain; the same simulation is built once in the test process with the
+library, for the comparisons.
 """
 from __future__ import annotations
 
@@ -13,11 +13,13 @@ import time
 import numpy as np
 import pytest
 
-from test_node_helpers import (STARTUP_S, Ros, alarm_timeout, assert_recording_covers, diag_values,  # noqa: F401
+from test_node_helpers import (STARTUP_S, Ros, assert_recording_covers, diag_values,  # noqa: F401
                                module_domain_id, per_test_timeout, require_rclpy, ros_env_for, start_sim, timeout,
                                wait_until)
 
 TEST_TIMEOUT_S = 90.0
+#: [s] added to every test's timeout: its node's start-up (trim, linearization, turbulence design)
+SETUP_S = STARTUP_S
 SEED = 11
 DT_S = 0.01
 COMMAND_TIMEOUT_S = 0.3
@@ -25,7 +27,18 @@ N_COMPARE = 300  # steps compared with the library
 
 
 @pytest.fixture(scope='module')
-def stream(tmp_path_factory):
+def library():
+    """The library's own simulation of the node's settings (built once)."""
+    from flexgust_ros.analysis.turbulence import TurbulenceModel
+    from flexgust_ros.config import load_aircraft
+    from flexgust_ros.simulation import GustSimulation, TurbulenceSettings
+
+    return GustSimulation(load_aircraft(), dt_s=DT_S, turbulence=TurbulenceSettings(model=TurbulenceModel.UNIFORM,
+                                                                                    seed=SEED))
+
+
+@pytest.fixture
+def stream(tmp_path, library):
     require_rclpy()
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Odometry
@@ -35,14 +48,13 @@ def stream(tmp_path_factory):
     from std_msgs.msg import Float64MultiArray
     from visualization_msgs.msg import MarkerArray
 
-    tmp = tmp_path_factory.mktemp('stream')
-    domain = module_domain_id()
-    rrd = tmp / 'stream.rrd'
-    with alarm_timeout(STARTUP_S + 60, 'stream fixture'):
-        proc = start_sim(ros_env_for(domain), tmp, time_mode='realtime', dt_s=DT_S, gust__model='uniform',
-                         gust__seed=SEED, start_paused=True, command_timeout_s=COMMAND_TIMEOUT_S,
-                         markers_rate_hz=5.0, diagnostics_rate_hz=4.0, rerun__mode='file', rerun__path=str(rrd))
-        ros = Ros(domain)
+    domain = module_domain_id()  # a new domain id on every call: one per test
+    rrd = tmp_path / 'stream.rrd'
+    proc = start_sim(ros_env_for(domain), tmp_path, time_mode='realtime', dt_s=DT_S, gust__model='uniform',
+                     gust__seed=SEED, start_paused=True, command_timeout_s=COMMAND_TIMEOUT_S,
+                     markers_rate_hz=5.0, diagnostics_rate_hz=4.0, rerun__mode='file', rerun__path=str(rrd))
+    ros = Ros(domain)
+    try:
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         rec = {
@@ -56,23 +68,18 @@ def stream(tmp_path_factory):
             'stations': ros.record(Float64MultiArray, 'wing/stations', latched),
             'trim': ros.record(JointState, 'control_surfaces/trim', latched),
         }
-        # the library's own simulation of the same settings, built while the node starts
-        from flexgust_ros.analysis.turbulence import TurbulenceModel
-        from flexgust_ros.config import load_aircraft
-        from flexgust_ros.simulation import GustSimulation, TurbulenceSettings
-
-        ref = GustSimulation(load_aircraft(), dt_s=DT_S,
-                             turbulence=TurbulenceSettings(model=TurbulenceModel.UNIFORM, seed=SEED))
         assert proc.wait_for_log('ready in', STARTUP_S), proc.log()
         assert wait_until(lambda: ros.node.count_publishers('/odom') > 0 and rec['stations'] and rec['trim'], 20)
         time.sleep(0.5)  # let every subscription match before the first step
-    from std_srvs.srv import SetBool
+        from std_srvs.srv import SetBool
 
-    res = ros.call(SetBool, '/pause', SetBool.Request(data=False))
-    assert res is not None and res.success, res
-    yield {'proc': proc, 'ros': ros, 'rec': rec, 'ref': ref, 'rrd': rrd}
-    ros.close()
-    proc.stop()
+        res = ros.call(SetBool, '/pause', SetBool.Request(data=False))
+        assert res is not None and res.success, res
+        assert wait_until(lambda: rec['diag'] and len(rec['clock']) > 150, 20), (len(rec['clock']), proc.log()[-2000:])
+        yield {'proc': proc, 'ros': ros, 'rec': rec, 'ref': library, 'rrd': rrd}
+    finally:
+        ros.close()
+        proc.stop()
 
 
 def _snapshot(rec):
@@ -88,6 +95,7 @@ def test_loads_equal_the_library_for_the_same_seed(stream):
     rec = stream['rec']
     assert wait_until(lambda: len(rec['loads']) >= N_COMPARE and len(rec['odom']) >= N_COMPARE, 30)
     ref = stream['ref']
+    ref.reset()
     loads = [m for _, m in rec['loads'][:N_COMPARE]]
     gusts = [m for _, m in rec['gust'][:N_COMPARE]]
     odoms = [m for _, m in rec['odom'][:N_COMPARE]]
