@@ -38,6 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
+from flexgust_ros.ros.demo import ros_args, ros_env
+
 ROOT = Path(__file__).resolve().parents[1]
 NODE_YAML = ROOT / 'config' / 'flexgust_node.yaml'
 GLA_YAML = ROOT / 'config' / 'gla_controller.yaml'
@@ -50,12 +52,7 @@ STARTUP_S = 240.0
 
 
 def env():
-    e = dict(os.environ)
-    e['ROS_DOMAIN_ID'] = str(DOMAIN)
-    e['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    e.pop('ROS_LOCALHOST_ONLY', None)
-    e['PYTHONUNBUFFERED'] = '1'
-    return e
+    return ros_env(DOMAIN)
 
 
 def rss_mb(pid):
@@ -111,15 +108,7 @@ class Node:
 
 
 def sim_args(**params):
-    out = ['--params-file', str(NODE_YAML)]
-    for k, v in params.items():
-        k = k.replace('__', '.')
-        if isinstance(v, bool):
-            v = 'true' if v else 'false'
-        elif isinstance(v, str):
-            v = json.dumps(v)
-        out += ['-p', f'{k}:={v}']
-    return out
+    return ros_args(NODE_YAML, {k.replace('__', '.'): v for k, v in params.items()})
 
 
 class Listener:

@@ -142,7 +142,9 @@ def _ros_value(v):
     return repr(v)
 
 
-def _ros_args(params_file, params):
+def ros_args(params_file, params):
+    """``--params-file FILE -p name:=value ...`` for a child node (also used by the tests and the
+    benchmark): ``params`` maps dotted parameter names to values."""
     out = ['--params-file', str(params_file)]
     for k, v in params.items():
         out += ['-p', f'{k}:={_ros_value(v)}']
@@ -150,7 +152,8 @@ def _ros_args(params_file, params):
 
 
 def ros_env(domain):
-    """The environment of a child on ``domain``: that domain only, discovery on this machine only."""
+    """The environment of a child on ``domain``: that domain only, discovery on this machine only
+    (also used by the tests and the benchmark)."""
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -391,10 +394,10 @@ class Run:
             params['aircraft_config'] = str(Path(opts.config).expanduser().resolve())
         env = ros_env(domain)
         self.children = []
-        self.sim = self._start(f'sim {key}', 'flexgust_ros.ros.node', _ros_args(_config_file('flexgust_node.yaml'),
+        self.sim = self._start(f'sim {key}', 'flexgust_ros.ros.node', ros_args(_config_file('flexgust_node.yaml'),
                                                                                  params), env, log_dir, echo)
         self.gla = self._start(f'gla {key}', 'flexgust_ros.ros.gla_controller',
-                               _ros_args(_config_file('gla_controller.yaml'), {'enabled': bool(enabled)}), env,
+                               ros_args(_config_file('gla_controller.yaml'), {'enabled': bool(enabled)}), env,
                                log_dir, echo)
 
     def _start(self, *args):

@@ -1154,10 +1154,16 @@ class FlexgustNode(Node):
         response.message = json.dumps(doc)
         return response
 
+    def _refused_busy(self, response):
+        """The response of a reset/retrim asked while one is running (None when free)."""
+        if self._busy is None and not self._retrim_running:
+            return None
+        response.success = False
+        response.message = f'busy ({self._busy or "retrim"})'
+        return response
+
     async def _on_reset(self, request, response):
-        if self._busy is not None or self._retrim_running:
-            response.success = False
-            response.message = f'busy ({self._busy or "retrim"})'
+        if self._refused_busy(response):
             return response
         self._busy = 'resetting'
         self._halt()
@@ -1171,9 +1177,7 @@ class FlexgustNode(Node):
         return response
 
     async def _on_retrim(self, request, response):
-        if self._busy is not None or self._retrim_running:
-            response.success = False
-            response.message = f'busy ({self._busy or "retrim"})'
+        if self._refused_busy(response):
             return response
         settings = self._settings()
         previous = self._built

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import itertools
-import json
 import os
 import signal
 import subprocess
@@ -56,12 +55,9 @@ def module_domain_id():
 
 
 def ros_env_for(domain):
-    env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(domain)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env.pop('ROS_LOCALHOST_ONLY', None)
-    env['PYTHONUNBUFFERED'] = '1'
-    return env
+    from flexgust_ros.ros.demo import ros_env
+
+    return ros_env(domain)
 
 
 @contextlib.contextmanager
@@ -121,16 +117,10 @@ class Proc:
 
 
 def node_args(**params):
-    """``--params-file config/flexgust_node.yaml -p k:=v ...`` (strings quoted for YAML)."""
-    out = ['--params-file', str(NODE_YAML)]
-    for k, v in params.items():
-        k = k.replace('__', '.')
-        if isinstance(v, bool):
-            v = 'true' if v else 'false'
-        elif isinstance(v, str):
-            v = json.dumps(v)
-        out += ['-p', f'{k}:={v}']
-    return out
+    """``--params-file config/flexgust_node.yaml -p k:=v ...``; ``a__b`` names the parameter ``a.b``."""
+    from flexgust_ros.ros.demo import ros_args
+
+    return ros_args(NODE_YAML, {k.replace('__', '.'): v for k, v in params.items()})
 
 
 def start_sim(env, cwd, name='sim', **params):
@@ -138,10 +128,9 @@ def start_sim(env, cwd, name='sim', **params):
 
 
 def start_gla(env, cwd, name='gla', **params):
-    args = ['--params-file', str(GLA_YAML)]
-    for k, v in params.items():
-        args += ['-p', f'{k}:={json.dumps(v) if isinstance(v, str) else v}']
-    return Proc('flexgust_ros.ros.gla_controller', args, env, cwd, name)
+    from flexgust_ros.ros.demo import ros_args
+
+    return Proc('flexgust_ros.ros.gla_controller', ros_args(GLA_YAML, params), env, cwd, name)
 
 
 class Ros:
