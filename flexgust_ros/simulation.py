@@ -1182,7 +1182,7 @@ class GustSimulation:
                 t, loads, vz = np.empty(n), np.empty((n, n_q, lay.n_sides)), np.empty((n, n_vz))
             np.multiply(k0 + np.arange(n), self.dt_s, out=t)
             flat = loads.reshape(n, -1)  # a view (contiguous rows): take + add, no temporary (2x faster)
-            np.take(y[:, :n_l], self._load_expand, axis=1, out=flat)
+            np.take(y[:, :n_l], self._load_expand, axis=1, out=flat, mode="wrap")  # valid indices: 'wrap' skips the bounds check (2x)
             flat += self._trim_loads_flat
             np.add(self.trim_vz_mps, y[:, n_l:n_l + n_vz], out=vz)
             if shape_stride:
