@@ -28,8 +28,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
-import subprocess
 import sys
 import tempfile
 import threading
@@ -38,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flexgust_ros.ros.child import ChildNode
 from flexgust_ros.ros.demo import ros_args, ros_env
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -69,42 +68,18 @@ def loadavg():
     return tuple(float(x) for x in Path('/proc/loadavg').read_text().split()[:3])
 
 
-class Node:
-    """A node subprocess with its log in a file and RSS samples."""
+class Node(ChildNode):
+    """A node subprocess (log in a file next to it) with RSS samples."""
 
     def __init__(self, module, args, log):
-        self.log_path = Path(log)
-        self.f = open(self.log_path, 'w')
-        self.p = subprocess.Popen([sys.executable, '-m', module, '--ros-args', *args], env=env(),
-                                  cwd=self.log_path.parent, stdout=self.f, stderr=subprocess.STDOUT)
+        log = Path(log)
+        super().__init__(log.stem, module, args, env(), log.parent, cwd=log.parent)
         self.rss = []
 
-    def wait_log(self, text, timeout):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.f.flush()
-            if text in self.log_path.read_text():
-                return True
-            if self.p.poll() is not None:
-                return False
-            time.sleep(0.1)
-        return False
-
     def sample(self):
-        r = rss_mb(self.p.pid)
+        r = rss_mb(self.pid)
         if r is not None:
             self.rss.append((time.monotonic(), r))
-
-    def stop(self):
-        if self.p.poll() is None:
-            self.p.send_signal(signal.SIGINT)
-            try:
-                self.p.wait(30)
-            except subprocess.TimeoutExpired:
-                self.p.kill()
-                self.p.wait(5)
-        self.f.close()
-        return self.p.returncode
 
 
 def sim_args(**params):
@@ -200,7 +175,7 @@ def run_fast(lis, steps, rerun, tmp):
                                                    markers_rate_hz=10.0),
                 tmp / f'{name}.log')
     try:
-        assert node.wait_log('ready in', STARTUP_S), node.log_path.read_text()
+        assert node.wait_for_log('ready in', STARTUP_S), node.log_path.read_text()
         node.sample()
         wait(lambda: lis.node.count_publishers('/odom') > 0, 20)
         time.sleep(0.5)
@@ -230,9 +205,9 @@ def run_lockstep(steps, tmp):
                                                    diagnostics_rate_hz=1.0, markers_rate_hz=10.0),
                 tmp / 'lockstep.log')
     try:
-        assert node.wait_log('ready in', STARTUP_S), node.log_path.read_text()
+        assert node.wait_for_log('ready in', STARTUP_S), node.log_path.read_text()
         node.sample()
-        assert node.wait_log('controller connected', 60), node.log_path.read_text()
+        assert node.wait_for_log('controller connected', 60), node.log_path.read_text()
         wait(lambda: lis.diag is not None and int(lis.diag['steps']) > 200, 60, node)
         first = lis.diag_history[-1]
         ok = wait(lambda: int(lis.diag['steps']) - int(first[1]['steps']) >= steps, 600, node)
@@ -257,7 +232,7 @@ def run_realtime(lis, seconds, tmp):
                                                    rerun__mode='off', diagnostics_rate_hz=0.2, markers_rate_hz=10.0),
                 tmp / 'realtime.log')
     try:
-        assert node.wait_log('ready in', STARTUP_S), node.log_path.read_text()
+        assert node.wait_for_log('ready in', STARTUP_S), node.log_path.read_text()
         node.sample()
         wait(lambda: lis.node.count_publishers('/odom') > 0, 20)
         time.sleep(1.0)

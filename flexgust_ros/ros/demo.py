@@ -37,7 +37,6 @@ import os
 import random
 import shutil
 import signal
-import subprocess
 import sys
 import tempfile
 import threading
@@ -45,6 +44,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from .child import ChildNode
 
 DEFAULT_DURATION_S = 300.0
 DEFAULT_SEED = 1
@@ -166,52 +167,6 @@ def ros_env(domain):
 # ---------------------------------------------------------------------------------------------
 # child processes
 # ---------------------------------------------------------------------------------------------
-
-class Child:
-    """``python -m <module> --ros-args ...``; its output goes to a log file (and, unless quiet, to
-    ``echo`` line by line with a prefix)."""
-
-    def __init__(self, name, module, args, env, log_dir, echo=None):
-        self.name = name
-        self.log_path = Path(log_dir) / f'{name.replace(" ", "_")}.log'
-        self._log = open(self.log_path, 'w', buffering=1)
-        self._echo = echo
-        self.popen = subprocess.Popen([sys.executable, '-m', module, '--ros-args', *args], env=env,
-                                      stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                      text=True, bufsize=1, errors='replace')
-        self._pump = threading.Thread(target=self._read, name=f'log {name}', daemon=True)
-        self._pump.start()
-
-    def _read(self):
-        for line in self.popen.stdout:
-            self._log.write(line)
-            if self._echo is not None:
-                self._echo(f'    [{self.name}] {line.rstrip()}')
-
-    def returncode(self):
-        return self.popen.poll()
-
-    def stop(self, timeout=STOP_TIMEOUT_S):
-        """SIGINT, wait (SIGKILL after ``timeout``); returns the exit status."""
-        if self.popen.poll() is None:
-            try:
-                self.popen.send_signal(signal.SIGINT)
-                self.popen.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait(10)
-        self._pump.join(5)
-        if not self._log.closed:
-            self._log.close()
-        return self.popen.returncode
-
-    def tail(self, n=30):
-        try:
-            lines = self.log_path.read_text(errors='replace').splitlines()
-        except OSError:
-            return ''
-        return '\n'.join(lines[-n:])
-
 
 # ---------------------------------------------------------------------------------------------
 # the driver's own ROS side (one rclpy Context per DDS domain)
@@ -400,8 +355,8 @@ class Run:
                                ros_args(_config_file('gla_controller.yaml'), {'enabled': bool(enabled)}), env,
                                log_dir, echo)
 
-    def _start(self, *args):
-        child = Child(*args)
+    def _start(self, name, module, args, env, log_dir, echo):
+        child = ChildNode(name, module, args, env, log_dir, echo=echo)
         self.children.append(child)
         return child
 
@@ -517,7 +472,7 @@ class Run:
         """SIGINT to the simulator, then to the controller; both must exit with status 0."""
         bad = []
         for c in (self.sim, self.gla):
-            rc = c.stop()
+            rc = c.stop(timeout=STOP_TIMEOUT_S)
             if rc != 0:
                 bad.append((c, rc))
         if bad:

@@ -12,8 +12,6 @@ import contextlib
 import itertools
 import os
 import signal
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -75,45 +73,10 @@ def alarm_timeout(seconds, what='test'):
         signal.signal(signal.SIGALRM, old)
 
 
-class Proc:
-    """A ROS node started as ``python -m <module> --ros-args ...`` with its log captured."""
+def _child(module, args, env, cwd, name):
+    from flexgust_ros.ros.child import ChildNode
 
-    def __init__(self, module, args, env, cwd, name):
-        self.log_path = Path(cwd) / f'{name}.log'
-        self._log = open(self.log_path, 'w')
-        self.popen = subprocess.Popen([sys.executable, '-m', module, '--ros-args', *args], env=env, cwd=cwd,
-                                      stdout=self._log, stderr=subprocess.STDOUT)
-
-    @property
-    def pid(self):
-        return self.popen.pid
-
-    def log(self):
-        if not self._log.closed:
-            self._log.flush()
-        return self.log_path.read_text()
-
-    def wait_for_log(self, text, timeout):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if text in self.log():
-                return True
-            if self.popen.poll() is not None:
-                return text in self.log()
-            time.sleep(0.1)
-        return False
-
-    def stop(self, sig=signal.SIGINT, timeout=20.0):
-        """Send ``sig`` and wait; returns the exit status (kills after ``timeout``)."""
-        if self.popen.poll() is None:
-            self.popen.send_signal(sig)
-            try:
-                self.popen.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait(5)
-        self._log.close()
-        return self.popen.returncode
+    return ChildNode(name, module, args, env, cwd, cwd=cwd)
 
 
 def node_args(**params):
@@ -124,13 +87,13 @@ def node_args(**params):
 
 
 def start_sim(env, cwd, name='sim', **params):
-    return Proc('flexgust_ros.ros.node', node_args(**params), env, cwd, name)
+    return _child('flexgust_ros.ros.node', node_args(**params), env, cwd, name)
 
 
 def start_gla(env, cwd, name='gla', **params):
     from flexgust_ros.ros.demo import ros_args
 
-    return Proc('flexgust_ros.ros.gla_controller', ros_args(GLA_YAML, params), env, cwd, name)
+    return _child('flexgust_ros.ros.gla_controller', ros_args(GLA_YAML, params), env, cwd, name)
 
 
 class Ros:

@@ -1,0 +1,105 @@
+"""A ROS node in a child process, ``python -m <module> --ros-args ...``, with its output in a log file.
+
+One helper for the demo driver (:mod:`flexgust_ros.ros.demo`), the ROS tests and bench/bench_node.py:
+starting a node, waiting for a line in its log, signalling it and stopping it (SIGINT, then SIGKILL
+after a timeout) are done the same way everywhere.  Imports neither rclpy nor rerun.
+"""
+
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+#: [s] wait after SIGINT before SIGKILL
+STOP_TIMEOUT_S = 20.0
+
+
+class ChildNode:
+    """``python -m module --ros-args *args`` with stdout and stderr copied line by line to a log file.
+
+    Parameters
+    ----------
+    name : str
+        Label; the log is ``log_dir/<name>.log`` (spaces become underscores).
+    module : str
+        Module run with ``python -m`` (e.g. ``flexgust_ros.ros.node``).
+    args : sequence of str
+        The ``--ros-args`` arguments (see :func:`flexgust_ros.ros.demo.ros_args`).
+    env : dict
+        Environment (see :func:`flexgust_ros.ros.demo.ros_env`).
+    log_dir : path
+        Folder of the log file.
+    cwd : path, optional
+        Working directory of the child (default: this process's).
+    echo : callable(str), optional
+        Also called with every output line, prefixed by ``[name]``.
+    """
+
+    def __init__(self, name, module, args, env, log_dir, *, cwd=None, echo=None):
+        self.name = name
+        self.log_path = Path(log_dir) / f'{name.replace(" ", "_")}.log'
+        self._log = open(self.log_path, 'w', buffering=1)
+        self._echo = echo
+        self.popen = subprocess.Popen([sys.executable, '-m', module, '--ros-args', *args], env=env, cwd=cwd,
+                                      stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                      text=True, bufsize=1, errors='replace')
+        # a thread copies the pipe so that the child never blocks on a full pipe and the log is line-complete
+        self._pump = threading.Thread(target=self._read, name=f'log {name}', daemon=True)
+        self._pump.start()
+
+    def _read(self):
+        for line in self.popen.stdout:
+            self._log.write(line)
+            if self._echo is not None:
+                self._echo(f'    [{self.name}] {line.rstrip()}')
+
+    @property
+    def pid(self):
+        return self.popen.pid
+
+    def returncode(self):
+        """Exit status, or None while running."""
+        return self.popen.poll()
+
+    def send_signal(self, sig):
+        self.popen.send_signal(sig)
+
+    def log(self):
+        """The output so far."""
+        try:
+            return self.log_path.read_text(errors='replace')
+        except OSError:
+            return ''
+
+    def tail(self, n=30):
+        """The last ``n`` lines of the output."""
+        return '\n'.join(self.log().splitlines()[-n:])
+
+    def wait_for_log(self, text, timeout):
+        """True once ``text`` is in the output; False after ``timeout`` seconds or if the child exits
+        without having written it."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if text in self.log():
+                return True
+            if self.popen.poll() is not None:
+                self._pump.join(5)
+                return text in self.log()
+            time.sleep(0.1)
+        return False
+
+    def stop(self, sig=signal.SIGINT, timeout=STOP_TIMEOUT_S):
+        """Send ``sig`` (if still running), wait (SIGKILL after ``timeout``); returns the exit status."""
+        if self.popen.poll() is None:
+            try:
+                self.popen.send_signal(sig)
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.popen.kill()
+                self.popen.wait(10)
+        self._pump.join(5)
+        if not self._log.closed:
+            self._log.close()
+        return self.popen.returncode
