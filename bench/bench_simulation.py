@@ -16,11 +16,12 @@ average is recorded before and after, since the machine is shared):
   step -> us/step and real-time factor (targets <= 50 us, >= 200x).
 * **per step with rerun**: ``RerunSink.log_snapshot`` every step to an .rrd file, 3-D at 50 Hz,
   spanwise at 10 Hz, flushed with the default policy (10 s of simulated time or 0.25 s of wall
-  time, whichever first) and every 2 s of simulated time
-  (target >= 200x real time).
+  time, whichever first), every 2 s of simulated time, and with ``FILE_FLUSH_POLICY`` (once per
+  simulated minute) (target >= 200x real time).
 * **memory**: in a fresh subprocess, peak RSS after set-up, after 1 h and after 4 h of batch
   simulation in chunks without keeping the outputs (target: no growth), and the peak of a 1 h
-  run keeping every output (target < 2 GB).
+  run keeping every output (target < 2 GB); and RSS after every simulated hour of per-step rerun
+  logging to a file (3 h, default flush policy and FILE_FLUSH_POLICY; target: no growth).
 
 Writes ``bench/results_simulation.json``.  Run: ``.venv/bin/python bench/bench_simulation.py``
 (about 5 minutes on a loaded 2-core machine).  Not a test.
@@ -154,10 +155,11 @@ def bench_step(sim):
 
 
 def bench_rerun(sim):
-    from flexgust_ros.recording.rerun_sink import RerunSink, open_recording
+    from flexgust_ros.recording.rerun_sink import FILE_FLUSH_POLICY, RerunSink, open_recording
 
     out = {}
-    for label, flush in (("default_flush", {}), ("flush_every_2_s", {"flush_every_s": 2.0})):
+    for label, flush in (("default_flush", {}), ("flush_every_2_s", {"flush_every_s": 2.0}),
+                         ("file_policy", FILE_FLUSH_POLICY)):
         walls, cpus = [], []
         sizes = []
         for _ in range(RERUN_REPEATS):
@@ -211,6 +213,53 @@ MEMORY_SCRIPT = textwrap.dedent('''
 ''')
 
 
+RERUN_MEMORY_SCRIPT = textwrap.dedent('''
+    import json, os, sys, tempfile, time
+    import psutil
+    sys.path.insert(0, sys.argv[1])
+    from flexgust_ros.config import load_aircraft
+    from flexgust_ros.recording.rerun_sink import FILE_FLUSH_POLICY, RerunSink, open_recording
+    from flexgust_ros.simulation import GustSimulation, blas_threads
+    proc = psutil.Process()
+    policy = FILE_FLUSH_POLICY if sys.argv[3] == "file_policy" else {}
+    sim = GustSimulation(load_aircraft(), dt_s=0.01)
+    out = {"policy": sys.argv[3], "rss_mb": [], "rrd_mb": []}
+    with tempfile.TemporaryDirectory() as d, blas_threads(1):
+        path = os.path.join(d, "mem.rrd")
+        rec = open_recording(path)
+        sink = RerunSink.for_simulation(rec, sim, rate_hz=50.0, spanwise_rate_hz=10.0, **policy)
+        out["rss_mb"].append(proc.memory_info().rss / 2**20)
+        out["rrd_mb"].append(0.0)
+        t0 = time.perf_counter()
+        for h in range(int(sys.argv[2])):
+            for _ in range(360000):
+                sink.log_snapshot(sim.step())
+            out["rss_mb"].append(proc.memory_info().rss / 2**20)
+            out["rrd_mb"].append(os.path.getsize(path) / 2**20)
+        sink.close()
+        rec.disconnect()
+        out["wall_s"] = time.perf_counter() - t0
+    print(json.dumps(out))
+''')
+
+
+def bench_rerun_memory(hours=3):
+    """RSS per simulated hour of per-step rerun logging (3-D at 50 Hz, spanwise at 10 Hz) to a file,
+    with the sink's default flush policy and with FILE_FLUSH_POLICY, each in a fresh subprocess."""
+    out = {"hours": hours}
+    for policy in ("default_flush", "file_policy"):
+        p = subprocess.run([sys.executable, "-c", RERUN_MEMORY_SCRIPT, str(ROOT), str(hours), policy],
+                           capture_output=True, text=True, timeout=3600)
+        if p.returncode != 0:
+            out[policy] = {"error": p.stderr[-2000:]}
+            continue
+        d = json.loads(p.stdout.strip().splitlines()[-1])
+        rss = d["rss_mb"]
+        d["growth_mb_per_hour_after_first"] = (rss[-1] - rss[1]) / max(1, hours - 1)
+        out[policy] = d
+    return out
+
+
 def bench_memory(hours=4):
     p = subprocess.run([sys.executable, "-c", MEMORY_SCRIPT, str(ROOT), str(hours)], capture_output=True, text=True,
                        timeout=3600)
@@ -257,9 +306,15 @@ def main():
     print(f"per step + rerun: {rr['default_flush']['median_us_per_step']:.1f} us "
           f"({rr['default_flush']['real_time_factor']:.0f}x); flush every 2 s "
           f"{rr['flush_every_2_s']['median_us_per_step']:.1f} us", flush=True)
+    print(f"  file policy {rr['file_policy']['median_us_per_step']:.1f} us", flush=True)
     del sim
     results["memory"] = mem = bench_memory()
     print(f"memory: {json.dumps(mem)}", flush=True)
+    results["memory_rerun"] = rmem = bench_rerun_memory()
+    print("memory with rerun: " + "; ".join(
+        f"{k} RSS {', '.join(f'{v:.0f}' for v in rmem[k]['rss_mb'])} MB "
+        f"(+{rmem[k]['growth_mb_per_hour_after_first']:.1f} MB/h)" for k in ("default_flush", "file_policy")
+        if "rss_mb" in rmem[k]), flush=True)
     results["load_average_1min_end"] = load()
     results["total_s"] = time.perf_counter() - t_all
     results["meets_targets"] = {

@@ -443,22 +443,30 @@ def test_simulate_rrd_holds_wing_loads_and_gust_over_the_whole_run(simulate_run)
     assert len(RrdReader(str(rrd)).blueprints()) == 1
 
 
-@pytest.mark.parametrize("flush", [{"flush_every_s": 0.5}, {"max_latency_s": 1e-9}], ids=["sim_time", "wall_latency"])
-def test_per_step_rerun_logging(sim, tmp_path, flush):
-    """Whatever triggers the flushes (0.5 s of simulated time, or a wall latency so short that every
-    step is sent alone), the recording holds every step once."""
+@pytest.mark.parametrize("flush", [{"flush_every_s": 0.5}, {"max_latency_s": 1e-9}, "file"],
+                         ids=["sim_time", "wall_latency", "file_policy"])
+def test_per_step_rerun_logging(sim, tmp_path, flush, monkeypatch):
+    """Whatever triggers the flushes (0.5 s of simulated time, a wall latency so short that every
+    step is sent alone, or the file policy: nothing sent before close, the snapshots evaluated every
+    EVALUATE_ROWS steps), the recording holds every step once."""
+    from flexgust_ros.recording import rerun_sink
     from flexgust_ros.recording.rerun_sink import ENTITY_PATHS, RerunSink, open_recording, read_entity
 
+    if flush == "file":
+        monkeypatch.setattr(rerun_sink, "EVALUATE_ROWS", 32)
+        flush = rerun_sink.FILE_FLUSH_POLICY
     sim.reset()
     path = tmp_path / "steps.rrd"
     rec = open_recording(path)
     sink = RerunSink.for_simulation(rec, sim, rate_hz=25.0, **flush)
     snaps = []
-    for _ in range(130):
+    for k in range(130):
         snaps.append(sim.step())
         sink.log_snapshot(snaps[-1])
-        if "max_latency_s" in flush:
+        if flush.get("max_latency_s") == 1e-9:
             assert not sink._snaps  # sent at once
+        if flush is rerun_sink.FILE_FLUSH_POLICY:
+            assert len(sink._snaps) == (k + 1) % 32 and sink._pending_rows == (k + 1) // 32 * 32
     sink.close()
     rec.disconnect()
     t, cols = read_entity(path, ENTITY_PATHS["bending_moment"])

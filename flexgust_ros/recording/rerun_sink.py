@@ -52,7 +52,15 @@ spanwise frames) rather than one ``send_columns`` per entity, when ``flush_every
 time is buffered (default 10 s) or ``max_latency_s`` of wall time has passed since the last flush
 (default 0.25 s), whichever comes first.  A flush costs a few ms whatever its length, so faster
 than real time the simulated-time cap sets large batches, and in real time a live viewer lags at
-most ``max_latency_s``.  What is recorded does not depend on when it is flushed.
+most ``max_latency_s``.  What is recorded does not depend on when it is flushed.  Buffered steps are
+evaluated into arrays every :data:`EVALUATE_ROWS` steps, so a long ``flush_every_s`` holds a few
+floats per step, not the snapshots.
+
+Every send adds entries to the index of chunks that rerun's file encoder keeps in memory until the
+file is closed (the RRD footer, rerun >= 0.28): 6-22 kB per flush here (measured), i.e. 8 MB per
+simulated hour at one flush per 10 s of simulated time, and 150-300 MB per hour if a wall-time latency
+flushes a real-time run four times a second.  Nobody watches a file live, so a sink that only writes a file should use
+:data:`FILE_FLUSH_POLICY` (one send per minute of simulated time, no wall-time trigger).
 :meth:`RerunSink.log_record` sends a whole :class:`~flexgust_ros.simulation.SimulationRecord` the
 same way in pieces of 60 s.  A blueprint (3-D wing, spanwise distributions, time series) is sent
 first.
@@ -91,6 +99,14 @@ ENTITY_PATHS = {
     "gust": "/gust/velocity",
     "info": "/info",
 }
+
+#: sink options for a recording that only goes to a file: send once per simulated minute, never on a
+#: wall-time latency (module docstring, Batching)
+FILE_FLUSH_POLICY = {"flush_every_s": 60.0, "max_latency_s": None}
+
+#: buffered snapshots are evaluated into arrays at the latest every this many steps (bounds the
+#: memory of a long flush interval: a snapshot holds the state vector, the arrays a few values)
+EVALUATE_ROWS = 1000
 
 #: quantities drawn as spanwise distributions, with their unit
 SPANWISE_QUANTITIES = (("M2", "N m"), ("F3", "N"), ("M1", "N m"))
@@ -165,8 +181,9 @@ class RerunSink:
     flush_every_s : float
         [s] most simulated time buffered before sending, default 10 (each flush costs a few ms
         whatever its length: three record batches for 15 entities).
-    max_latency_s : float
-        [s] wall time after which buffered steps are sent anyway (the viewer's lag), default 0.25.
+    max_latency_s : float or None
+        [s] wall time after which buffered steps are sent anyway (the viewer's lag), default 0.25;
+        None: only ``flush_every_s`` (a file, :data:`FILE_FLUSH_POLICY`).
     follow : bool
         Draw the 3-D scene relative to the trim flight path (module docstring).
     gust_arrow_m_per_mps : float
@@ -186,7 +203,8 @@ class RerunSink:
         if not isinstance(recording, rr.RecordingStream):
             raise InputError(f"recording must be a rerun.RecordingStream, got {type(recording).__name__}")
         for name, v in (("dt_s", dt_s), ("rate_hz", rate_hz), ("spanwise_rate_hz", spanwise_rate_hz),
-                        ("flush_every_s", flush_every_s), ("max_latency_s", max_latency_s)):
+                        ("flush_every_s", flush_every_s), ("max_latency_s", 1.0 if max_latency_s is None
+                                                           else max_latency_s)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"{name} = {v!r}: expected a finite value > 0")
         if not (isinstance(gust_arrow_m_per_mps, (int, float)) and math.isfinite(gust_arrow_m_per_mps)):
@@ -209,8 +227,9 @@ class RerunSink:
         self.frame_stride = max(1, int(round(1.0 / (rate_hz * self.dt_s))))
         self.spanwise_stride = max(1, int(round(1.0 / (spanwise_rate_hz * self.dt_s))))
         self._flush_rows = max(1, int(round(flush_every_s / self.dt_s)))
-        self.max_latency_s = float(max_latency_s)
-        self._flush_due = time.monotonic() + self.max_latency_s
+        self._evaluate_rows = min(self._flush_rows, EVALUATE_ROWS)
+        self.max_latency_s = None if max_latency_s is None else float(max_latency_s)
+        self._flush_due = math.inf if max_latency_s is None else time.monotonic() + self.max_latency_s
         n_nodes = self.trim_shape_m.shape[0]
         mid = (n_nodes + 1) // 2 if midspan_node is None else int(midspan_node)
         self.midspan_node = mid
@@ -248,6 +267,8 @@ class RerunSink:
             self._spanwise_scale[q] = 0.25 * length / (peak if peak > 0 else 1.0)
         self._fields = None  # Arrow types of the logged components (built on first use)
         self._reset_buffers()
+        self._pending = []  # evaluated pieces not yet sent (see _evaluate)
+        self._pending_rows = 0
         self._log_static(settings)
         if blueprint:
             self.rec.send_blueprint(self.blueprint())
@@ -332,7 +353,8 @@ class RerunSink:
         ``max_latency_s`` of wall time (or by :meth:`flush`).
 
         Only a reference is kept per step; the outputs of the buffered steps are evaluated together
-        at the flush (:meth:`~flexgust_ros.simulation.Snapshot.evaluate_many`).
+        (:meth:`~flexgust_ros.simulation.Snapshot.evaluate_many`) every :data:`EVALUATE_ROWS` steps
+        and at the flush.
         """
         k = int(round(snapshot.t_s / self.dt_s))
         i = len(self._snaps)
@@ -341,14 +363,15 @@ class RerunSink:
             self._frames.append((i, None if shape is None else np.array(shape, dtype=float)))
         if k % self.spanwise_stride == 0:
             self._span.append(i)
-        if i + 1 >= self._flush_rows or time.monotonic() >= self._flush_due:
+        if i + 1 >= self._evaluate_rows:
+            self._evaluate()
+        if self._pending_rows + len(self._snaps) >= self._flush_rows or time.monotonic() >= self._flush_due:
             self.flush()
 
-    def flush(self):
-        """Send everything buffered by :meth:`log_snapshot`."""
+    def _evaluate(self):
+        """Turn the buffered snapshots into the arrays that will be sent (kept in ``_pending``)."""
         from ..simulation import Snapshot
 
-        self._flush_due = time.monotonic() + self.max_latency_s
         snaps = self._snaps
         if not snaps:
             return
@@ -362,7 +385,7 @@ class RerunSink:
         pos = np.array([s.position_m for s in snaps], dtype=float)
         gust = np.array([s.gust_mps for s in snaps], dtype=float)
         ctrl = np.array([s.controls_rad for s in snaps], dtype=float)
-        self._send_scalars(t, {
+        piece = {"t": t, "frames": None, "span": None, "scalars": {
             "bending_moment": ev["load_values"][:, :n_b],
             "shear": ev["load_values"][:, n_b:],
             "flaps": np.degrees(ctrl),
@@ -372,15 +395,33 @@ class RerunSink:
             "position": pos,
             "vertical_velocity": ev["vz_values"],
             "gust": gust[:, list(self._gust_strips)],
-        })
+        }}
         if self._frames:
             rows = [i for i, _ in self._frames]
             evaluated = dict(zip(missing, ev["shape"])) if missing else {}
             shape = np.array([evaluated[i] if sh is None else sh for i, sh in self._frames])
-            self._send_frames(t[rows], shape, att[rows], pos[rows], gust[rows])
+            piece["frames"] = (t[rows], shape, att[rows], pos[rows], gust[rows])
         if self._span:
-            self._send_spanwise(t[self._span], ev["loads"])
+            piece["span"] = (t[self._span], ev["loads"])
+        self._pending.append(piece)
+        self._pending_rows += len(snaps)
         self._reset_buffers()
+
+    def flush(self):
+        """Send everything buffered by :meth:`log_snapshot`."""
+        if self.max_latency_s is not None:
+            self._flush_due = time.monotonic() + self.max_latency_s
+        self._evaluate()
+        pending = self._pending
+        self._pending, self._pending_rows = [], 0
+        if not pending:
+            return
+        self._send_scalars(np.concatenate([p["t"] for p in pending]),
+                           {k: np.concatenate([p["scalars"][k] for p in pending]) for k in pending[0]["scalars"]})
+        for kind, send in (("frames", self._send_frames), ("span", self._send_spanwise)):
+            parts = [p[kind] for p in pending if p[kind] is not None]
+            if parts:
+                send(*(np.concatenate(columns) for columns in zip(*parts)))
 
     def close(self):
         """Flush the buffers and the recording stream."""

@@ -84,9 +84,18 @@ RMS_BLOCK_S = 10.0
 #: [s] wall time a lockstep controller must have been connected before the first state is sent
 LOCKSTEP_SETTLE_S = 0.25
 #: options of the rerun sink: 3-D frames (10 per simulated second) and spanwise plots (2 per s)
-#: thinned for a live stream; sent with the sink's default policy (10 s of simulated time or 0.25 s
-#: of wall time, whichever first: large batches when fast, a viewer lag under 0.25 s in real time)
+#: thinned for a live stream; sent to a viewer with the sink's default policy (10 s of simulated time
+#: or 0.25 s of wall time, whichever first: large batches when fast, a viewer lag under 0.25 s in real
+#: time), to a file once per simulated minute (rerun_sink.FILE_FLUSH_POLICY: each send grows rerun's
+#: in-memory chunk index of the file, and four sends a second in real time would add 150-300 MB an hour)
 RERUN_OPTIONS = {'rate_hz': 10.0, 'spanwise_rate_hz': 2.0}
+
+
+def rerun_options(mode):
+    """Sink options for ``rerun.mode``."""
+    from ..recording.rerun_sink import FILE_FLUSH_POLICY
+
+    return {**RERUN_OPTIONS, **(FILE_FLUSH_POLICY if mode == 'file' else {})}
 #: [s] wall time the fast mode steps before it lets the executor process commands and services
 FAST_TURN_S = 0.002
 #: [s] throttle of the warnings about rejected or clamped commands
@@ -370,7 +379,7 @@ def open_rerun_sink(mode, path, url, sim):
         rec.spawn()
     elif mode == 'connect':
         rec.connect_grpc(url) if url else rec.connect_grpc()
-    return rerun_sink.RerunSink.for_simulation(rec, sim, **RERUN_OPTIONS)
+    return rerun_sink.RerunSink.for_simulation(rec, sim, **rerun_options(mode))
 
 
 def _stability_text(modes):
@@ -1232,7 +1241,7 @@ class FlexgustNode(Node):
             return
         try:
             old.flush()
-            self._sink = type(old).for_simulation(old.rec, self._sim, **RERUN_OPTIONS)
+            self._sink = type(old).for_simulation(old.rec, self._sim, **rerun_options(self._p('rerun.mode')))
         except Exception as exc:  # noqa: BLE001
             self.get_logger().error(f'rerun recording stopped: {exc}')
             self._sink = None
