@@ -23,6 +23,9 @@ average is recorded before and after, since the machine is shared):
   run keeping every output (target < 2 GB); and RSS after every simulated hour of per-step rerun
   logging to a file (3 h, default flush policy and FILE_FLUSH_POLICY; target: no growth).
 
+``--rerun-memory-hours 24`` runs only the file-policy rerun memory case for 24 simulated hours
+(about 6 minutes, a 7 GB temporary .rrd) and writes ``bench/results_rerun_memory.json``.
+
 Writes ``bench/results_simulation.json``.  Run: ``.venv/bin/python bench/bench_simulation.py``
 (about 5 minutes on a loaded 2-core machine).  Not a test.
 """
@@ -243,13 +246,13 @@ RERUN_MEMORY_SCRIPT = textwrap.dedent('''
 ''')
 
 
-def bench_rerun_memory(hours=3):
+def bench_rerun_memory(hours=3, policies=("default_flush", "file_policy")):
     """RSS per simulated hour of per-step rerun logging (3-D at 50 Hz, spanwise at 10 Hz) to a file,
     with the sink's default flush policy and with FILE_FLUSH_POLICY, each in a fresh subprocess."""
     out = {"hours": hours}
-    for policy in ("default_flush", "file_policy"):
+    for policy in policies:
         p = subprocess.run([sys.executable, "-c", RERUN_MEMORY_SCRIPT, str(ROOT), str(hours), policy],
-                           capture_output=True, text=True, timeout=3600)
+                           capture_output=True, text=True, timeout=600 * hours)
         if p.returncode != 0:
             out[policy] = {"error": p.stderr[-2000:]}
             continue
@@ -272,7 +275,25 @@ def bench_memory(hours=4):
     return d
 
 
+def long_rerun_memory(hours):
+    """``--rerun-memory-hours N``: only the file-policy rerun memory run, for N simulated hours (the
+    issue's 24-hour case); writes bench/results_rerun_memory.json."""
+    out = {"benchmark": "bench/bench_simulation.py --rerun-memory-hours", "cpus": os.cpu_count(),
+           "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "load_average_1min_start": load()}
+    out.update(bench_rerun_memory(hours, policies=("file_policy",)))
+    out["load_average_1min_end"] = load()
+    path = ROOT / "bench" / "results_rerun_memory.json"
+    path.write_text(json.dumps(out, indent=1) + "\n")
+    d = out["file_policy"]
+    print(json.dumps(d) if "error" in d else
+          f"RSS per hour [MB]: {', '.join(f'{v:.0f}' for v in d['rss_mb'])}; peak {max(d['rss_mb']):.0f} MB; "
+          f".rrd {d['rrd_mb'][-1] / 1024:.2f} GB; {d['wall_s']:.0f} s wall; wrote {path.relative_to(ROOT)}")
+    return 0
+
+
 def main():
+    if "--rerun-memory-hours" in sys.argv:
+        return long_rerun_memory(int(sys.argv[sys.argv.index("--rerun-memory-hours") + 1]))
     results = {"benchmark": "bench/bench_simulation.py", "machine": platform.machine(), "cpus": os.cpu_count(),
                "python": platform.python_version(), "numpy": np.__version__,
                "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "load_average_1min_start": load(),
