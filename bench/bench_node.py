@@ -12,7 +12,8 @@ wing/loads, gust/velocity, control_surfaces/state -- published every step, rerun
    only); steps per wall second from the node's step counter (target >= 500).
 3. ``realtime``: time_mode realtime at 100 Hz; jitter of the publish period: the node's own
    step-start period (from /diagnostics, ``step_period_jitter_p99_ms``) and the arrival period of
-   odom at this listener, p99 of |period - 10 ms| (target < 2 ms).
+   odom at this listener, p99 of |period - 10 ms| (target < 2 ms).  Repeated with the rerun file
+   sink on, to show what the recording costs in real time.
 4. Node RSS sampled (``/proc/<pid>/status`` VmRSS) during every case (target < 1.5 GB, no growth:
    last sample vs the sample taken once the node is ready).
 
@@ -227,10 +228,13 @@ def run_lockstep(steps, tmp):
         lis.close()
 
 
-def run_realtime(lis, seconds, tmp):
+def run_realtime(lis, seconds, tmp, rerun=False):
+    name = 'realtime_rerun' if rerun else 'realtime'
     node = Node('flexgust_ros.ros.node', sim_args(time_mode='realtime', gust__model='non_uniform',
-                                                   rerun__mode='off', diagnostics_rate_hz=0.2, markers_rate_hz=10.0),
-                tmp / 'realtime.log')
+                                                   rerun__mode='file' if rerun else 'off',
+                                                   rerun__path=str(tmp / f'{name}.rrd'),
+                                                   diagnostics_rate_hz=0.2, markers_rate_hz=10.0),
+                tmp / f'{name}.log')
     try:
         assert node.wait_for_log('ready in', STARTUP_S), node.log_path.read_text()
         node.sample()
@@ -243,7 +247,7 @@ def run_realtime(lis, seconds, tmp):
         dev_ms = 1e3 * np.abs(period - 0.01)
         d = lis.diag or {}
         node.sample()
-        return {'case': 'realtime_100hz', 'messages': len(t), 'rate_hz': (len(t) - 1) / (t[-1] - t[0]),
+        return {'case': 'realtime_100hz' + ('_rerun_file' if rerun else ''), 'messages': len(t), 'rate_hz': (len(t) - 1) / (t[-1] - t[0]),
                 'arrival_jitter_p50_ms': float(np.percentile(dev_ms, 50)),
                 'arrival_jitter_p99_ms': float(np.percentile(dev_ms, 99)),
                 'arrival_jitter_max_ms': float(dev_ms.max()),
@@ -270,6 +274,7 @@ def main(argv=None):
     lis = Listener()
     try:
         results.append(run_realtime(lis, 20 if quick else 60, tmp))
+        results.append(run_realtime(lis, 20 if quick else 60, tmp, rerun=True))
     finally:
         lis.close()
     load1 = loadavg()
