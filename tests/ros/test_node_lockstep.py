@@ -194,7 +194,9 @@ def test_a_silent_controller_gets_timeouts_then_trim(loop):
         s0 = len(rec['surfaces'])
         t0 = time.monotonic()
         pub.publish(JointState(name=['flap_left_mid'], position=[trim + 0.05]))  # stamp 0: not the awaited one
-        time.sleep(3.0)
+        # 5 s, not 3: one fresh-clone run saw a transient stall of about 2 s (7 steps in 3 s; isolated
+        # runs give 19 of 20), which a 5 s window absorbs without loosening the bounds
+        time.sleep(5.0)
         stepped = len(rec['clock']) - n0
         wall = time.monotonic() - t0
         # one step per timeout instead of hundreds per second
