@@ -247,7 +247,8 @@ def run_realtime(lis, seconds, tmp, rerun=False):
         dev_ms = 1e3 * np.abs(period - 0.01)
         d = lis.diag or {}
         node.sample()
-        return {'case': 'realtime_100hz' + ('_rerun_file' if rerun else ''), 'messages': len(t), 'rate_hz': (len(t) - 1) / (t[-1] - t[0]),
+        return {'case': 'realtime_100hz' + ('_rerun_file' if rerun else ''), 'messages': len(t),
+                'rate_hz': (len(t) - 1) / (t[-1] - t[0]),
                 'arrival_jitter_p50_ms': float(np.percentile(dev_ms, 50)),
                 'arrival_jitter_p99_ms': float(np.percentile(dev_ms, 99)),
                 'arrival_jitter_max_ms': float(dev_ms.max()),

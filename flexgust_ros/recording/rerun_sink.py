@@ -58,9 +58,10 @@ floats per step, not the snapshots.
 
 Every send adds entries to the index of chunks that rerun's file encoder keeps in memory until the
 file is closed (the RRD footer, rerun >= 0.28): 6-22 kB per flush here (measured), i.e. 8 MB per
-simulated hour at one flush per 10 s of simulated time, and 150-300 MB per hour if a wall-time latency
-flushes a real-time run four times a second.  Nobody watches a file live, so a sink that only writes a file should use
-:data:`FILE_FLUSH_POLICY` (one send per minute of simulated time, no wall-time trigger).
+simulated hour at one flush per 10 s of simulated time, and 150-300 MB per hour if a wall-time
+latency flushes a real-time run four times a second.  Nobody watches a file live, so a sink that
+only writes a file should use :data:`FILE_FLUSH_POLICY` (one send per minute of simulated time, no
+wall-time trigger).
 :meth:`RerunSink.log_record` sends a whole :class:`~flexgust_ros.simulation.SimulationRecord` the
 same way in pieces of 60 s.  A blueprint (3-D wing, spanwise distributions, time series) is sent
 first.
@@ -202,9 +203,11 @@ class RerunSink:
         self._rr = rr
         if not isinstance(recording, rr.RecordingStream):
             raise InputError(f"recording must be a rerun.RecordingStream, got {type(recording).__name__}")
-        for name, v in (("dt_s", dt_s), ("rate_hz", rate_hz), ("spanwise_rate_hz", spanwise_rate_hz),
-                        ("flush_every_s", flush_every_s), ("max_latency_s", 1.0 if max_latency_s is None
-                                                           else max_latency_s)):
+        checks = [("dt_s", dt_s), ("rate_hz", rate_hz), ("spanwise_rate_hz", spanwise_rate_hz),
+                  ("flush_every_s", flush_every_s)]
+        if max_latency_s is not None:
+            checks.append(("max_latency_s", max_latency_s))
+        for name, v in checks:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"{name} = {v!r}: expected a finite value > 0")
         if not (isinstance(gust_arrow_m_per_mps, (int, float)) and math.isfinite(gust_arrow_m_per_mps)):
@@ -365,7 +368,8 @@ class RerunSink:
             self._span.append(i)
         if i + 1 >= self._evaluate_rows:
             self._evaluate()
-        if self._pending_rows + len(self._snaps) >= self._flush_rows or time.monotonic() >= self._flush_due:
+        if self._pending_rows + len(self._snaps) >= self._flush_rows or (
+                self.max_latency_s is not None and time.monotonic() >= self._flush_due):
             self.flush()
 
     def _evaluate(self):

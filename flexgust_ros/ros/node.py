@@ -23,8 +23,8 @@ place the elastic shape at the reference node without the rigid attitude perturb
 from __future__ import annotations
 
 import collections
-import gc
 import dataclasses
+import gc
 import json
 import math
 import os
@@ -89,13 +89,6 @@ LOCKSTEP_SETTLE_S = 0.25
 #: time), to a file once per simulated minute (rerun_sink.FILE_FLUSH_POLICY: each send grows rerun's
 #: in-memory chunk index of the file, and four sends a second in real time would add 150-300 MB an hour)
 RERUN_OPTIONS = {'rate_hz': 10.0, 'spanwise_rate_hz': 2.0}
-
-
-def rerun_options(mode):
-    """Sink options for ``rerun.mode``."""
-    from ..recording.rerun_sink import FILE_FLUSH_POLICY
-
-    return {**RERUN_OPTIONS, **(FILE_FLUSH_POLICY if mode == 'file' else {})}
 #: [s] wall time the fast mode steps before it lets the executor process commands and services
 FAST_TURN_S = 0.002
 #: [s] throttle of the warnings about rejected or clamped commands
@@ -363,6 +356,13 @@ class BuildProcess:
         for proc in procs:
             if proc.is_alive():
                 proc.terminate()
+
+
+def rerun_options(mode):
+    """Sink options for ``rerun.mode``."""
+    from ..recording.rerun_sink import FILE_FLUSH_POLICY
+
+    return {**RERUN_OPTIONS, **(FILE_FLUSH_POLICY if mode == 'file' else {})}
 
 
 def open_rerun_sink(mode, path, url, sim):

@@ -188,7 +188,7 @@ def test_a_silent_controller_gets_timeouts_then_trim(loop):
         n_start = len(rec['odom'])
         assert wait_until(lambda: len(rec['odom']) > n_start + 200, 30)  # the loop runs again
         before = diag_values(rec['diag'][-1][1])
-        gla.popen.send_signal(signal.SIGSTOP)
+        gla.send_signal(signal.SIGSTOP)
         time.sleep(0.2)
         n0 = len(rec['clock'])
         s0 = len(rec['surfaces'])
@@ -214,7 +214,7 @@ def test_a_silent_controller_gets_timeouts_then_trim(loop):
         assert math.isclose(seen[-1], trim, abs_tol=1e-12), seen[-5:]
         assert k_hold[-1] < len(seen) - 1  # held for a while, then released to trim
     finally:
-        gla.popen.send_signal(signal.SIGCONT)
+        gla.send_signal(signal.SIGCONT)
     # resumed: the steps come fast again and the timeouts stop growing
     n1 = len(rec['clock'])
     assert wait_until(lambda: len(rec['clock']) > n1 + 300, 20), (
