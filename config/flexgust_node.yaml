@@ -15,9 +15,11 @@
     start_paused: false
     gust:
       model: non_uniform           # non_uniform | uniform | discrete | none | one_minus_cosine
-      sigma_mps: 0.3048            # [m/s] 1 ft/s RMS (the paper's unit intensity)
+      sigma_mps: 0.3048            # [m/s] 1 ft/s RMS (the paper's unit intensity); 1-cos: amplitude
       length_scale_m: 762.0        # [m] 2500 ft
       seed: 1
+      gradient_m: 30.0             # [m] 1-cos gust: gradient H (half the gust length)
+      start_s: 1.0                 # [s] 1-cos gust: when its front reaches the reference node
     surfaces: [flap_left_outer, flap_left_mid, flap_left_inner,
                flap_right_inner, flap_right_mid, flap_right_outer]   # order of control_surfaces/commands
     command_timeout_s: 0.5         # [s] sim time; stale commands fall back to trim; 0 = never

@@ -45,7 +45,8 @@ def build_simulation(settings: SimSettings, base_aircraft, previous: Built | Non
     aircraft = base_aircraft.with_center_pod_mass(settings.center_pod_kg).with_airspeed(settings.airspeed_mps)
     turb = TurbulenceSettings(model=TurbulenceModel(settings.gust_model), sigma_mps=settings.sigma_mps,
                               length_scale_m=settings.length_scale_m, seed=settings.seed,
-                              amplitude_mps=settings.sigma_mps)
+                              amplitude_mps=settings.sigma_mps, gradient_m=settings.gradient_m,
+                              start_s=settings.start_s)
     if previous is not None and previous.settings.aircraft_key == settings.aircraft_key:
         op = previous.sim.operating_point
         log.append('trim, linear model and modes reused (aircraft unchanged)')

@@ -1,9 +1,16 @@
 """A ROS node in a child process, ``python -m <module> --ros-args ...``, with its output in a log file.
 
-One helper for the demo driver (:mod:`flexgust_ros.ros.demo`), the ROS tests and bench/bench_node.py:
-the arguments (:func:`ros_args`) and environment (:func:`ros_env`) of a node, starting it, waiting
-for a line in its log, signalling it and stopping it (SIGINT, then SIGKILL after a timeout) are done
-the same way everywhere.  Imports neither rclpy nor rerun.
+One helper for the demo driver (:mod:`flexgust_ros.ros.demo`), the controller battery
+(:mod:`flexgust_ros.ros.battery`), the ROS tests and bench/bench_node.py: the arguments
+(:func:`ros_args`) and environment (:func:`ros_env`) of a node, starting it, waiting for a line in
+its log, signalling it and stopping it (SIGINT, then SIGKILL after a timeout) are done the same way
+everywhere.  Imports neither rclpy nor rerun.
+
+``own_group=True`` (the battery, which runs inside Dask worker processes) starts the child in a
+process group of its own, signals the whole group, and makes the kernel kill the child when the
+thread that started it dies (``PR_SET_PDEATHSIG``, set by a small exec wrapper rather than a
+``preexec_fn``, which is unsafe in a threaded process; the signal survives ``execve``): a worker
+killed with SIGKILL leaves no simulator or controller behind.
 """
 
 import json
@@ -17,6 +24,14 @@ from pathlib import Path
 
 #: [s] wait after SIGINT before SIGKILL
 STOP_TIMEOUT_S = 20.0
+
+#: ``python -c`` exec wrapper of ``own_group`` children: SIGKILL when the parent thread dies
+#: (prctl PR_SET_PDEATHSIG = 1), nothing at all if the parent is already gone, then exec the command
+_DIE_WITH_PARENT = ('import ctypes, os, signal, sys\n'
+                    'ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL), 0, 0, 0)\n'
+                    'if os.getppid() != int(sys.argv[1]):\n'
+                    '    os._exit(70)\n'
+                    'os.execvp(sys.argv[2], sys.argv[2:])\n')
 
 
 def _ros_value(v):
@@ -68,16 +83,30 @@ class ChildNode:
         Working directory of the child (default: this process's).
     echo : callable(str), optional
         Also called with every output line, prefixed by ``[name]``.
+    argv : sequence of str, optional
+        A whole command line instead of ``python -m module --ros-args *args`` (``module`` and
+        ``args`` are then ignored): a user's controller.
+    own_group : bool
+        A process group of its own (signals go to the whole group) and SIGKILL when the thread that
+        started it dies (see the module docstring).
     """
 
-    def __init__(self, name, module, args, env, log_dir, *, cwd=None, echo=None):
+    def __init__(self, name, module, args, env, log_dir, *, cwd=None, echo=None, argv=None, own_group=False):
         self.name = name
         self.log_path = Path(log_dir) / f'{name.replace(" ", "_")}.log'
         self._log = open(self.log_path, 'w', buffering=1)
         self._echo = echo
-        self.popen = subprocess.Popen([sys.executable, '-m', module, '--ros-args', *args], env=env, cwd=cwd,
-                                      stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                      text=True, bufsize=1, errors='replace')
+        self.own_group = bool(own_group)
+        command = list(argv) if argv is not None else [sys.executable, '-m', module, '--ros-args', *args]
+        if self.own_group:
+            command = [sys.executable, '-c', _DIE_WITH_PARENT, str(os.getpid()), *command]
+        try:
+            self.popen = subprocess.Popen(command, env=env, cwd=cwd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                          stderr=subprocess.STDOUT, text=True, bufsize=1, errors='replace',
+                                          start_new_session=self.own_group)
+        except OSError:
+            self._log.close()
+            raise
         # a thread copies the pipe so that the child never blocks on a full pipe and the log is line-complete
         self._pump = threading.Thread(target=self._read, name=f'log {name}', daemon=True)
         self._pump.start()
@@ -97,7 +126,14 @@ class ChildNode:
         return self.popen.poll()
 
     def send_signal(self, sig):
-        self.popen.send_signal(sig)
+        """``sig`` to the child (to its whole process group with ``own_group``)."""
+        if self.own_group:
+            try:
+                os.killpg(self.popen.pid, sig)
+            except ProcessLookupError:
+                pass
+        else:
+            self.popen.send_signal(sig)
 
     def log(self):
         """The output so far."""
@@ -127,11 +163,13 @@ class ChildNode:
         """Send ``sig`` (if still running), wait (SIGKILL after ``timeout``); returns the exit status."""
         if self.popen.poll() is None:
             try:
-                self.popen.send_signal(sig)
+                self.send_signal(sig)
                 self.popen.wait(timeout)
             except subprocess.TimeoutExpired:
-                self.popen.kill()
+                self.send_signal(signal.SIGKILL) if self.own_group else self.popen.kill()
                 self.popen.wait(10)
+        if self.own_group:
+            self.send_signal(signal.SIGKILL)  # whatever the child left in its group
         self._pump.join(5)
         if not self._log.closed:
             self._log.close()

@@ -98,7 +98,7 @@ class Link:
     and pauses the simulator from the state callback as soon as the sim time reaches ``end_ns``.
     """
 
-    def __init__(self, domain):
+    def __init__(self, domain, record=False):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
@@ -129,6 +129,23 @@ class Link:
                                       ifc.CONSUMER_QOS.profile(depth=100))
         self.node.create_subscription(JointState, ifc.SURFACE_TRIM.name, self._on_trim, ifc.LATCHED_QOS.profile())
         self.node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS.name, self._on_diag, ifc.STATE_QOS.profile())
+        # the controller battery: wing/loads and gust/velocity of every step, subscribed reliably with a
+        # deep queue (a recorder that needs every sample: docs/ros-interface.md#topics); stamps in
+        # odom, the arrays in the same order (docs/ros-interface.md#step-order)
+        self.loads, self.gusts, self.stations = [], [], None
+        self._answer_pub = self._answer_sub = None
+        self._JointState = JointState
+        if record:
+            from std_msgs.msg import Float64MultiArray
+            from nav_msgs.msg import Odometry
+
+            deep = ifc.STATE_QOS.profile(depth=1000)
+            self.odom_stamps = []
+            self.node.create_subscription(Float64MultiArray, ifc.LOADS.name, self._on_loads, deep)
+            self.node.create_subscription(Float64MultiArray, ifc.GUST.name, self._on_gust, deep)
+            self.node.create_subscription(Odometry, ifc.ODOM.name, self._on_odom_stamp, deep)
+            self.node.create_subscription(Float64MultiArray, ifc.STATIONS.name, self._on_stations,
+                                          ifc.LATCHED_QOS.profile())
         self._thread = threading.Thread(target=self._spin, name=f'rclpy domain {domain}', daemon=True)
         self._thread.start()
 
@@ -154,6 +171,50 @@ class Link:
             if t_ns >= self.end_ns and self.pause_future is None:
                 self.pause_future = self._pause.call_async(self._SetBool.Request(data=True))
 
+    def _on_loads(self, msg):
+        from .conversions import loads_from_msg
+
+        with self.lock:
+            if self.end_ns is not None:
+                self.loads.append(loads_from_msg(msg).copy())
+
+    def _on_gust(self, msg):
+        with self.lock:
+            if self.end_ns is not None:
+                self.gusts.append(np.array(msg.data, dtype=float))
+
+    def _on_odom_stamp(self, msg):
+        with self.lock:
+            if self.end_ns is not None:
+                self.odom_stamps.append(msg.header.stamp.sec * _NS + msg.header.stamp.nanosec)
+
+    def _on_stations(self, msg):
+        d0, d1 = msg.layout.dim[0].size, msg.layout.dim[1].size
+        with self.lock:
+            self.stations = (np.array(msg.data, dtype=float).reshape(d0, d1), msg.layout.dim[1].label.split(','))
+
+    def _on_answer(self, msg):
+        """Open loop of the battery: answer each state at once with an empty command stamped like it
+        (a valid lockstep answer that changes nothing: the trim deflections stay)."""
+        cmd = self._JointState()
+        cmd.header.stamp = msg.header.stamp
+        self._answer_pub.publish(cmd)
+
+    def answer_with_trim(self, on):
+        """Be the lockstep's controller (``on``) or stop being one: a publisher on
+        control_surfaces/command and a subscriber on odom that answers every state with trim."""
+        from nav_msgs.msg import Odometry
+
+        if on and self._answer_pub is None:
+            self._answer_pub = self.node.create_publisher(self._JointState, ifc.COMMAND.name,
+                                                          ifc.COMMAND_QOS.profile())
+            self._answer_sub = self.node.create_subscription(Odometry, ifc.ODOM.name, self._on_answer,
+                                                             ifc.CONSUMER_QOS.profile())
+        elif not on and self._answer_pub is not None:
+            self.node.destroy_subscription(self._answer_sub)
+            self.node.destroy_publisher(self._answer_pub)
+            self._answer_pub = self._answer_sub = None
+
     def _on_trim(self, msg):
         with self.lock:
             self.trim = dict(zip(msg.name, msg.position))
@@ -173,6 +234,9 @@ class Link:
         with self.lock:
             self.end_ns = int(end_ns)
             self.samples = []
+            self.loads, self.gusts = [], []
+            if hasattr(self, 'odom_stamps'):
+                self.odom_stamps = []
             self.first_wall = self.last_wall = None
             self.pause_future = None
 
@@ -250,27 +314,56 @@ def pick_domains(n, say):
 # ---------------------------------------------------------------------------------------------
 
 class Run:
-    def __init__(self, key, title, domain, link, enabled, rrd, opts, log_dir, echo):
+    """A simulator node in lockstep on ``domain`` (started paused) and, optionally, a controller.
+
+    ``sim_params`` override ``config/flexgust_node.yaml`` (lockstep, start paused, no end of its
+    own: the driver pauses it at the end of a flight).  ``controller`` is None (no controller:
+    :meth:`Link.answer_with_trim`, or :meth:`start_controller` later), ``(module, args)`` of a
+    ``python -m`` node, or a whole command line (``argv``).  ``own_group``: the children in process
+    groups of their own that die with the thread that started them (:class:`ChildNode`).
+    """
+
+    def __init__(self, key, title, domain, link, sim_params, controller, log_dir, echo, *, own_group=False,
+                 cwd=None):
         self.key, self.title, self.domain, self.link = key, title, domain, link
-        self.enabled = enabled
-        self.rrd = rrd
-        params = {'time_mode': 'lockstep', 'gust.model': 'non_uniform', 'gust.seed': int(opts.seed),
-                  'start_paused': True, 'duration_s': 0.0, 'max_steps': 0,
-                  'rerun.mode': 'file' if rrd else 'off'}
+        self.log_dir, self.echo, self.own_group, self.cwd = log_dir, echo, own_group, cwd
+        params = {'time_mode': 'lockstep', 'start_paused': True, 'duration_s': 0.0, 'max_steps': 0,
+                  'rerun.mode': 'off', **sim_params}
+        self.env = ros_env(domain)
+        self.children = []
+        self.gla = None
+        self.sim = self._start(f'sim {key}', 'flexgust_ros.ros.node',
+                               ros_args(_config_file('flexgust_node.yaml'), params))
+        if controller is not None:
+            self.start_controller(controller)
+
+    @classmethod
+    def demo(cls, key, title, domain, link, enabled, rrd, opts, log_dir, echo):
+        """A run of ``flexgust demo``: non-uniform turbulence of the demo's seed, the example controller
+        (``enabled``), the rerun recording to ``rrd`` (None: none)."""
+        params = {'gust.model': 'non_uniform', 'gust.seed': int(opts.seed), 'rerun.mode': 'file' if rrd else 'off'}
         if rrd:
             params['rerun.path'] = str(rrd)
         if getattr(opts, 'config', None):
             params['aircraft_config'] = str(Path(opts.config).expanduser().resolve())
-        env = ros_env(domain)
-        self.children = []
-        self.sim = self._start(f'sim {key}', 'flexgust_ros.ros.node', ros_args(_config_file('flexgust_node.yaml'),
-                                                                                 params), env, log_dir, echo)
-        self.gla = self._start(f'gla {key}', 'flexgust_ros.ros.gla_controller',
-                               ros_args(_config_file('gla_controller.yaml'), {'enabled': bool(enabled)}), env,
-                               log_dir, echo)
+        run = cls(key, title, domain, link, params, ('flexgust_ros.ros.gla_controller',
+                                                     ros_args(_config_file('gla_controller.yaml'),
+                                                              {'enabled': bool(enabled)})), log_dir, echo)
+        run.enabled, run.rrd = enabled, rrd
+        return run
 
-    def _start(self, name, module, args, env, log_dir, echo):
-        child = ChildNode(name, module, args, env, log_dir, echo=echo)
+    def start_controller(self, controller):
+        """Start the controller (``(module, args)`` or a command line); replaces a stopped one."""
+        if isinstance(controller, tuple) and len(controller) == 2 and isinstance(controller[1], list):
+            module, args = controller
+            self.gla = self._start(f'gla {self.key}', module, args)
+        else:
+            self.gla = self._start(f'controller {self.key}', None, None, argv=list(controller))
+        return self.gla
+
+    def _start(self, name, module, args, argv=None):
+        child = ChildNode(name, module, args, self.env, self.log_dir, echo=self.echo, argv=argv,
+                          own_group=self.own_group, cwd=self.cwd)
         self.children.append(child)
         return child
 
@@ -287,8 +380,9 @@ class Run:
         return (trim and self.link.pause_ready()
                 and self.link.node.count_publishers(ifc.COMMAND.name) > 0)
 
-    def fly(self, duration_s, deadline, say):
-        """Unpause, fly ``duration_s`` of sim time, pause; returns the run's numbers."""
+    def fly(self, duration_s, deadline, say, rms=True):
+        """Unpause, fly ``duration_s`` of sim time, pause; returns the run's numbers (with ``rms`` those
+        of ``compute_rms``, which needs a stochastic gust)."""
         from std_srvs.srv import SetBool, Trigger
 
         link = self.link
@@ -349,24 +443,28 @@ class Run:
                 raise DemoError(f'no /diagnostics report of the paused simulator in the {self.title} run '
                                 f'(last: {diag[1].get("state") if diag else None})')
             time.sleep(0.05)
-        rms = ifc.SRV_COMPUTE_RMS.path()
-        res = link.call(Trigger, rms, Trigger.Request(), RMS_TIMEOUT_S, self.alive)
-        try:
-            doc = json.loads(res.message)
-        except ValueError:
-            raise DemoError(f'{rms} answered something that is not JSON: {res.message[:200]!r}') from None
-        if not res.success:
-            raise DemoError(f'{rms} failed in the {self.title} run: {doc.get("error", res.message)}')
+        d = diag[1]
+        if rms:
+            name = ifc.SRV_COMPUTE_RMS.path()
+            res = link.call(Trigger, name, Trigger.Request(), RMS_TIMEOUT_S, self.alive)
+            try:
+                doc = json.loads(res.message)
+            except ValueError:
+                raise DemoError(f'{name} answered something that is not JSON: {res.message[:200]!r}') from None
+            if not res.success:
+                raise DemoError(f'{name} failed in the {self.title} run: {doc.get("error", res.message)}')
+            steps, t_s = int(doc['steps']), doc['t_s']
+        else:
+            doc = None
+            steps, t_s = int(d['steps']), float(d['sim_time_s'])
         with link.lock:
             samples = list(link.samples)
             (w0, t0), (w1, t1) = link.first_wall, link.last_wall
             names, trim = link.names, dict(link.trim)
-        steps = int(doc['steps'])
-        dt_ns = int(round(doc['t_s'] * _NS / steps))
-        d = diag[1]
+        dt_ns = int(round(t_s * _NS / steps))
         out = {
             'steps': steps,
-            't_s': doc['t_s'],
+            't_s': t_s,
             'dt_s': dt_ns / _NS,
             'wall_s': w1 - w0,
             'steps_per_s': (t1 - t0) / dt_ns / (w1 - w0) if w1 > w0 else None,
@@ -375,8 +473,9 @@ class Run:
             'commands_accepted': int(d.get('commands.accepted', 0)),
             'commands_stale_fallback': int(d.get('commands.stale_fallback', 0)),
             'surface_state_samples': len(samples),
-            'compute_rms': doc,
         }
+        if doc is not None:
+            out['compute_rms'] = doc
         out['flap'] = flap_cost(samples, names, trim, dt_ns, steps)
         return out
 
@@ -387,7 +486,7 @@ class Run:
     def stop(self):
         """SIGINT to the simulator, then to the controller; both must exit with status 0."""
         bad = []
-        for c in (self.sim, self.gla):
+        for c in (self.sim, self.gla) if self.gla is not None else (self.sim,):
             rc = c.stop(timeout=STOP_TIMEOUT_S)
             if rc != 0:
                 bad.append((c, rc))
@@ -488,8 +587,8 @@ def run_demo(opts, say):
             + (f'; child logs in {log_dir} (kept if the demo fails)' if opts.quiet_children else ''))
         say('starting flexgust_sim and flexgust_gla_controller for both runs (each simulator trims, '
             'linearizes and builds its integrator: 5-40 s) ...')
-        runs['open'] = Run('A', 'open-loop', da, la, False, None, opts, log_dir, echo)
-        runs['closed'] = Run('B', 'closed-loop', db, lb, True, rrd, opts, log_dir, echo)
+        runs['open'] = Run.demo('A', 'open-loop', da, la, False, None, opts, log_dir, echo)
+        runs['closed'] = Run.demo('B', 'closed-loop', db, lb, True, rrd, opts, log_dir, echo)
         while not all(r.ready() for r in runs.values()):
             for r in runs.values():
                 r.alive()

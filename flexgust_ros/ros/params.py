@@ -99,6 +99,10 @@ def param_specs(center_pod_kg, airspeed_mps):
                   (1.0, 1e5)),
         ParamSpec('gust.seed', 1, '[-] seed of the turbulence generator; applied by retrim', 'retrim',
                   (0, 2 ** 31 - 1)),
+        ParamSpec('gust.gradient_m', 30.0, '[m] 1-cos gust: gradient distance H (half the gust length); applied '
+                  'by retrim', 'retrim', (0.1, 1e4)),
+        ParamSpec('gust.start_s', 1.0, '[s] 1-cos gust: sim time at which the gust front reaches the reference '
+                  'node; applied by retrim', 'retrim', (-1e4, 1e6)),
         ParamSpec('surfaces', [''], 'order of the values of control_surfaces/commands (Float64MultiArray); '
                   '[] or [""] = every surface in aircraft-file order; a subset is allowed', 'restart'),
         ParamSpec('command_timeout_s', 0.5, '[s] sim time after which a surface or thrust command that was not '
@@ -198,6 +202,8 @@ class SimSettings:
     sigma_mps: float
     length_scale_m: float
     seed: int
+    gradient_m: float = 30.0
+    start_s: float = 1.0
 
     @classmethod
     def from_parameters(cls, aircraft_path, value):
@@ -205,7 +211,7 @@ class SimSettings:
         return cls(aircraft_path=str(aircraft_path), center_pod_kg=value('center_pod_kg'),
                    airspeed_mps=value('airspeed_mps'), dt_s=value('dt_s'), gust_model=value('gust.model'),
                    sigma_mps=value('gust.sigma_mps'), length_scale_m=value('gust.length_scale_m'),
-                   seed=int(value('gust.seed')))
+                   seed=int(value('gust.seed')), gradient_m=value('gust.gradient_m'), start_s=value('gust.start_s'))
 
     @property
     def aircraft_key(self):
@@ -218,5 +224,8 @@ class SimSettings:
         return self.gust_model in STOCHASTIC_GUST_MODELS
 
     def gust_json(self):
-        return {'model': self.gust_model, 'sigma_mps': self.sigma_mps, 'length_scale_m': self.length_scale_m,
-                'seed': self.seed}
+        out = {'model': self.gust_model, 'sigma_mps': self.sigma_mps, 'length_scale_m': self.length_scale_m,
+               'seed': self.seed}
+        if self.gust_model == 'one_minus_cosine':
+            out.update(gradient_m=self.gradient_m, start_s=self.start_s)
+        return out
