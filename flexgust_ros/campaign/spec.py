@@ -19,6 +19,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,7 +33,7 @@ from ..simulation.interface import RMS_OUTPUTS, PlantKind
 from ..units import FT_M
 
 #: the analyses a campaign file may name, in the order they run
-ANALYSES = ("design_loads", "discrete_gust", "envelope", "monte_carlo")
+ANALYSES = ("design_loads", "discrete_gust", "envelope", "monte_carlo", "controller_battery")
 
 
 def _unit(si):
@@ -218,6 +219,161 @@ class MonteCarlo:
             raise ConfigError(f"monte_carlo.levels_sigma = {list(self.levels_sigma)}: expected levels >= 0")
 
 
+#: the example GLA controller with its shipped parameters; ``{python}`` is this interpreter and
+#: ``{config}`` the package's config directory (flexgust_ros.config.config_dir)
+DEFAULT_CONTROLLER = ("{python}", "-m", "flexgust_ros.ros.gla_controller", "--ros-args", "--params-file",
+                      "{config}/gla_controller.yaml")
+#: the loads compared open and closed loop by default (the midspan is the wing root of each half-wing)
+DEFAULT_BATTERY_OUTPUTS = ("midspan_bending_moment", "midspan_shear", "midspan_twisting_moment")
+#: the gust models of a scenario (the node's ``gust.model``)
+BATTERY_GUSTS = (TurbulenceModel.ONE_MINUS_COSINE, TurbulenceModel.NON_UNIFORM, TurbulenceModel.UNIFORM,
+                 TurbulenceModel.DISCRETE, TurbulenceModel.NONE)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One scenario of a controller battery: a gust and a payload, flown open and closed loop.
+
+    Attributes
+    ----------
+    name : str
+        Unique in the battery (the row label).
+    gust_model : TurbulenceModel
+        ``one_minus_cosine``, a turbulence model (``non_uniform``, ``uniform``, ``discrete``) or ``none``.
+    duration_s : float
+        [s] simulation time flown in each loop.
+    sigma_m_per_s : float or None
+        [m/s] RMS gust velocity (turbulence).
+    length_scale_m : float
+        [m] Von Karman L (turbulence).
+    seed : int
+        Turbulence seed (the same open and closed loop).
+    amplitude_m_per_s : float or None
+        [m/s] 1-cos peak gust velocity (negative: a down gust).
+    gradient_m : float
+        [m] 1-cos gradient distance H (half the gust length).
+    start_s : float
+        [s] when the 1-cos gust front reaches the wing.
+    center_pod_mass_kg : float or None
+        [kg] centre pod with payload; None: the variant's.
+    """
+
+    name: str
+    gust_model: TurbulenceModel
+    duration_s: float
+    sigma_m_per_s: float | None = field(default=None, metadata=_unit("m_per_s"))
+    length_scale_m: float = field(default=2500.0 * FT_M, metadata=_unit("m"))
+    seed: int = 1
+    amplitude_m_per_s: float | None = field(default=None, metadata=_unit("m_per_s"))
+    gradient_m: float = field(default=100.0 * FT_M, metadata=_unit("m"))
+    start_s: float = 1.0
+    center_pod_mass_kg: float | None = field(default=None, metadata=_unit("kg"))
+
+    def node_parameters(self, dt_s):
+        """The simulator node's gust parameters (docs/ros-interface.md#parameters)."""
+        m = self.gust_model
+        p = {"gust.model": m.value, "gust.seed": int(self.seed), "gust.length_scale_m": float(self.length_scale_m),
+             "dt_s": float(dt_s)}
+        if m is TurbulenceModel.ONE_MINUS_COSINE:
+            p.update({"gust.sigma_mps": float(self.amplitude_m_per_s), "gust.gradient_m": float(self.gradient_m),
+                      "gust.start_s": float(self.start_s)})
+        elif m is not TurbulenceModel.NONE:
+            p["gust.sigma_mps"] = float(self.sigma_m_per_s)
+        return p
+
+
+@dataclass(frozen=True)
+class ControllerBattery:
+    """A controller flown against the simulator node in ROS 2 lockstep, open and closed loop, over a
+    list of scenarios (docs/campaigns.md#controller-battery).
+
+    Attributes
+    ----------
+    scenarios : tuple of Scenario
+    controller : tuple of str
+        The controller's command line (``{python}``: this interpreter, ``{config}``: the package's
+        config directory); it runs in ``working_directory``.
+    working_directory : str or None
+        Of the controller (relative to the campaign file; None: the campaign file's directory).
+    outputs : tuple of str
+        Load stations compared (``Q@<node><side>``, Q in M1, M2, M3, F3, or the aliases
+        midspan_bending_moment, midspan_shear, midspan_twisting_moment).
+    dt_s : float
+        [s] the node's step.
+    lockstep_timeout_s : float
+        [s] wall time the node waits for a command before it steps with the last one held.
+    case_timeout_s : float
+        [s] wall limit of one case (start-up, both loops, stop); beyond it the case is an error.
+    """
+
+    scenarios: tuple[Scenario, ...]
+    controller: tuple[str, ...] = DEFAULT_CONTROLLER
+    working_directory: str | None = None
+    outputs: tuple[str, ...] = DEFAULT_BATTERY_OUTPUTS
+    dt_s: float = 0.01
+    lockstep_timeout_s: float = 1.0
+    case_timeout_s: float = 600.0
+
+    def __post_init__(self):
+        if not self.scenarios:
+            raise ConfigError("controller_battery.scenarios: expected at least one scenario")
+        if not self.controller or not all(isinstance(a, str) and a for a in self.controller):
+            raise ConfigError("controller_battery.controller: expected a command line (a list of non-empty strings)")
+        if not self.outputs:
+            raise ConfigError("controller_battery.outputs: expected at least one load station")
+        for o in self.outputs:
+            if not (o in DEFAULT_BATTERY_OUTPUTS or _LOAD_NAME.match(o)):
+                raise ConfigError(f"controller_battery.outputs: {o!r} is not a load station (e.g. M2@16r) or one of "
+                                  f"{', '.join(DEFAULT_BATTERY_OUTPUTS)}")
+        _positive("controller_battery", self, "dt_s", "lockstep_timeout_s", "case_timeout_s")
+        if self.dt_s > 0.1:
+            raise ConfigError(f"controller_battery.dt_s = {self.dt_s!r}: expected at most 0.1 s (the node's range)")
+        if self.lockstep_timeout_s > 60:
+            raise ConfigError(f"controller_battery.lockstep_timeout_s = {self.lockstep_timeout_s!r}: expected at "
+                              "most 60 s (the node's range)")
+        names = [sc.name for sc in self.scenarios]
+        for i, sc in enumerate(self.scenarios):
+            key = f"controller_battery.scenarios[{i}]"
+            if not sc.name.strip():
+                raise ConfigError(f"{key}.name: expected a non-empty name")
+            if names.count(sc.name) > 1:
+                raise ConfigError(f"{key}.name = {sc.name!r}: repeated scenario name")
+            if sc.gust_model not in BATTERY_GUSTS:
+                raise ConfigError(f"{key}.gust_model = {sc.gust_model.value!r}: expected one of "
+                                  f"{', '.join(m.value for m in BATTERY_GUSTS)}")
+            if not (math.isfinite(sc.duration_s) and sc.duration_s > 0):
+                raise ConfigError(f"{key}.duration_s = {sc.duration_s!r}: expected a finite duration > 0 s")
+            if sc.duration_s < 2 * self.dt_s:
+                raise ConfigError(f"{key}.duration_s = {sc.duration_s!r}: expected at least two steps "
+                                  f"({2 * self.dt_s:g} s)")
+            one_cos = sc.gust_model is TurbulenceModel.ONE_MINUS_COSINE
+            stochastic = sc.gust_model in (TurbulenceModel.NON_UNIFORM, TurbulenceModel.UNIFORM,
+                                           TurbulenceModel.DISCRETE)
+            if one_cos and (sc.amplitude_m_per_s is None or not 0 < abs(sc.amplitude_m_per_s) <= 30):
+                raise ConfigError(f"{key}.amplitude: a one_minus_cosine scenario needs an amplitude of 0 to 30 m/s "
+                                  "(negative: down), e.g. amplitude_ft_per_s: 4")
+            if not one_cos and sc.amplitude_m_per_s is not None:
+                raise ConfigError(f"{key}.amplitude: only for one_minus_cosine scenarios")
+            if stochastic and (sc.sigma_m_per_s is None or not 0 < sc.sigma_m_per_s <= 30):
+                raise ConfigError(f"{key}.sigma: a {sc.gust_model.value} scenario needs an RMS gust velocity of 0 to "
+                                  "30 m/s, e.g. sigma_ft_per_s: 1")
+            if not stochastic and sc.sigma_m_per_s is not None:
+                raise ConfigError(f"{key}.sigma: only for turbulence scenarios")
+            if not 1.0 <= sc.length_scale_m <= 1e5:
+                raise ConfigError(f"{key}.length_scale = {sc.length_scale_m!r} m: expected 1 to 1e5 m")
+            if not 0.1 <= sc.gradient_m <= 1e4:
+                raise ConfigError(f"{key}.gradient = {sc.gradient_m!r} m: expected 0.1 to 1e4 m")
+            if not 0 <= sc.seed < 2 ** 31:
+                raise ConfigError(f"{key}.seed = {sc.seed!r}: expected 0 .. 2^31-1")
+            if not math.isfinite(sc.start_s) or sc.start_s < 0:
+                raise ConfigError(f"{key}.start_s = {sc.start_s!r}: expected >= 0")
+            if sc.center_pod_mass_kg is not None and not 0 <= sc.center_pod_mass_kg <= 1000:
+                raise ConfigError(f"{key}.center_pod_mass = {sc.center_pod_mass_kg!r} kg: expected 0 to 1000 kg")
+
+
+_LOAD_NAME = re.compile(r"^(M1|M2|M3|F3)@\d+[lr]$")
+
+
 @dataclass(frozen=True)
 class Analyses:
     """The analyses to run; a key given (even empty) runs that analysis with its defaults."""
@@ -226,6 +382,7 @@ class Analyses:
     discrete_gust: DiscreteGust | None = None
     envelope: Envelope | None = None
     monte_carlo: MonteCarlo | None = None
+    controller_battery: ControllerBattery | None = None
 
     @property
     def selected(self):
@@ -276,6 +433,10 @@ class Campaign:
     def __post_init__(self):
         if not self.analyses.selected:
             raise ConfigError(f"analyses: expected at least one of {', '.join(ANALYSES)}")
+        if self.analyses.controller_battery is not None and self.variants.altitude_m is not None:
+            raise ConfigError("variants.altitude: the controller battery flies the simulator node, which has no "
+                              "air-density parameter (leave variants.altitude out, or run the battery in a campaign "
+                              "of its own)")
 
     def aircraft_path(self):
         """The aircraft file as a path (None: the paper's)."""
@@ -397,6 +558,7 @@ class Case:
 
 
 def case_identifier(analysis, parameters, variant: Variant, detail):
+    detail = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in detail.items()}  # NaN: n/a
     text = json.dumps([analysis, _plain(dataclasses.asdict(parameters)), variant.as_dict(), detail],
                       sort_keys=True, allow_nan=False, default=float)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
@@ -420,7 +582,21 @@ def _details(name, parameters):
         return [{"gradient_m": h, "direction": d} for h in parameters.gradients_m for d in parameters.directions]
     if name == "monte_carlo":
         return [{"seed": s} for s in parameters.seeds]
+    if name == "controller_battery":
+        return [battery_detail(sc) for sc in parameters.scenarios]
     return [{}]
+
+
+def battery_detail(sc: Scenario):
+    """The case columns of a battery scenario (NaN for what does not apply: one type per column)."""
+    nan = math.nan
+    one_cos = sc.gust_model is TurbulenceModel.ONE_MINUS_COSINE
+    return {"scenario": sc.name, "gust_model": sc.gust_model.value, "duration_s": float(sc.duration_s),
+            "sigma_m_per_s": nan if sc.sigma_m_per_s is None else float(sc.sigma_m_per_s),
+            "length_scale_m": float(sc.length_scale_m) if sc.sigma_m_per_s is not None else nan,
+            "amplitude_m_per_s": float(sc.amplitude_m_per_s) if one_cos else nan,
+            "gradient_m": float(sc.gradient_m) if one_cos else nan,
+            "start_s": float(sc.start_s) if one_cos else nan, "seed": int(sc.seed)}
 
 
 #: the analyses marched in time (their variants include the plant)
@@ -431,10 +607,26 @@ def expand(campaign: Campaign):
     """Every case of the campaign, as {analysis: [Case, ...]} in table order."""
     out = {}
     for name, parameters in campaign.analyses.selected:
+        if name == "controller_battery":
+            parameters = _battery_resolved(campaign, parameters)
         cases = []
         for variant in variants(campaign, with_plant=name in TIME_DOMAIN):
-            for detail in _details(name, parameters):
-                cases.append(Case(name, len(cases), variant, parameters, detail,
-                                  case_identifier(name, parameters, variant, detail)))
+            for i, detail in enumerate(_details(name, parameters)):
+                v = variant
+                if name == "controller_battery":
+                    sc = parameters.scenarios[i]
+                    if sc.center_pod_mass_kg is not None:  # the scenario's payload
+                        v = dataclasses.replace(variant, center_pod_mass_kg=sc.center_pod_mass_kg)
+                cases.append(Case(name, len(cases), v, parameters, detail,
+                                  case_identifier(name, parameters, v, detail)))
         out[name] = cases
     return out
+
+
+def _battery_resolved(campaign, p: ControllerBattery):
+    """The battery with its controller's working directory made absolute (relative to the file)."""
+    base = Path(".") if campaign.source.startswith("<") else Path(campaign.source).parent
+    wd = Path(p.working_directory) if p.working_directory is not None else Path(".")
+    if not wd.is_absolute():
+        wd = base / wd
+    return dataclasses.replace(p, working_directory=str(wd.resolve()))

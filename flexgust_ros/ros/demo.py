@@ -125,8 +125,10 @@ class Link:
         self.pause_future = None
         self._SetBool = SetBool
         self._pause = self.node.create_client(SetBool, ifc.SRV_PAUSE.path())
+        # best effort (never slows the simulator); the battery's recorder needs every step: reliable
         self.node.create_subscription(JointState, ifc.SURFACE_STATE.name, self._on_state,
-                                      ifc.CONSUMER_QOS.profile(depth=100))
+                                      ifc.STATE_QOS.profile(depth=1000) if record
+                                      else ifc.CONSUMER_QOS.profile(depth=100))
         self.node.create_subscription(JointState, ifc.SURFACE_TRIM.name, self._on_trim, ifc.LATCHED_QOS.profile())
         self.node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS.name, self._on_diag, ifc.STATE_QOS.profile())
         # the controller battery: wing/loads and gust/velocity of every step, subscribed reliably with a

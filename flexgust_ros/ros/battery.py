@@ -1,0 +1,228 @@
+"""One scenario of the controller battery: the simulator node and a controller in ROS 2 lockstep,
+open loop then closed loop on the same seed (docs/campaigns.md#controller-battery).
+
+The campaign worker (:func:`flexgust_ros.campaign.analyses.controller_battery`) calls
+:func:`fly_scenario`, which reuses the driver of ``flexgust demo`` (:mod:`.demo`: :class:`~.demo.Link`,
+the driver's rclpy context and recorder, and :class:`~.demo.Run`, the node as a child process, its
+flight to a sim time and the pause there) and returns the recorded arrays; the metrics are
+computed by the campaign layer.
+
+One case, on a DDS domain of its own (:func:`claim_domain`):
+
+1. the simulator node starts paused in lockstep with the scenario's gust, payload and airspeed;
+2. **open loop**: no controller process; the driver answers every state with an empty command
+   stamped like it (a valid lockstep answer that leaves the trim deflections in place);
+3. the node is reset (t = 0, the same turbulence seed, trim), the controller's command line is
+   started, and once it publishes commands the node is unpaused: **closed loop**;
+4. each loop flies until ``control_surfaces/state`` reports the scenario's duration, is paused from
+   the driver's callback (a few steps of overshoot, cut off by stamp), and ``/diagnostics`` after
+   the pause gives the lockstep counters (counted since the node's start: the closed loop's are the
+   difference).
+
+Both children run in process groups of their own that die with the worker thread that started
+them (:class:`~.child.ChildNode` ``own_group``); they are killed when the case ends, fails or
+passes its wall limit, and a worker killed outright takes them with it.  Imports rclpy only when a
+scenario is flown.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import FlexgustError
+from . import interface as ifc
+
+#: DDS domains of the battery: on Linux, 215-232 are clear of the ephemeral ports as are 0-101
+#: (ROS 2 Jazzy documentation, "The ROS_DOMAIN_ID", platform-specific constraints); 1-100 are left
+#: to the tests and ``flexgust demo``
+DOMAINS = tuple(range(215, 233))
+#: [s] how long a candidate domain is watched for other nodes before it is used
+PROBE_S = 0.5
+#: where the domain locks live (one file per domain, flock: released when the process dies)
+LOCK_DIR = Path(tempfile.gettempdir()) / 'flexgust_ros_dds_domains'
+#: [s] after the controller connects, for the latched trim and stations to reach it (as the demo)
+LATCH_S = 0.5
+_NS = 1_000_000_000
+
+
+class BatteryError(FlexgustError):
+    """A battery case failed (one line: which process, which stage); recorded as the case's error."""
+
+
+def controller_argv(command):
+    """The controller's command line with ``{python}`` and ``{config}`` expanded."""
+    from ..config import config_dir
+
+    subs = {'python': sys.executable, 'config': str(config_dir())}
+    return [a.format(**subs) if '{' in a else a for a in command]
+
+
+class DomainClaim:
+    """A DDS domain held by this process: an flock on its file and the driver's :class:`~.demo.Link`."""
+
+    def __init__(self, domain, fd, link):
+        self.domain, self._fd, self.link = domain, fd, link
+
+    def release(self):
+        try:
+            self.link.close()
+        finally:
+            os.close(self._fd)  # the lock goes with the descriptor
+
+
+def claim_domain(key, candidates=DOMAINS):
+    """A free DDS domain for case ``key``: the first of ``candidates`` from a place derived from the key
+    (and this worker's pid) that no other process of this machine holds (flock) and on which no
+    ROS node answers within :data:`PROBE_S`.  Returns a :class:`DomainClaim`."""
+    from .demo import Link
+
+    LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    start = int(hashlib.sha256(f'{key}:{os.getpid()}'.encode()).hexdigest(), 16) % len(candidates)
+    order = candidates[start:] + candidates[:start]
+    for d in order:
+        fd = os.open(LOCK_DIR / f'{d}.lock', os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        link = None
+        try:
+            link = Link(d, record=True)
+            time.sleep(PROBE_S)
+            if not link.others():
+                return DomainClaim(d, fd, link)
+        except BaseException:
+            if link is not None:
+                link.close()
+            os.close(fd)
+            raise
+        link.close()
+        os.close(fd)
+    raise BatteryError(f'no free DDS domain among {candidates[0]}..{candidates[-1]} (all held or in use)')
+
+
+def _wait(pred, deadline, alive, what):
+    while not pred():
+        alive()
+        if time.monotonic() > deadline:
+            raise BatteryError(f'case timeout: {what}')
+        time.sleep(0.05)
+
+
+def _take(link, end_ns, dt_ns, title):
+    """The recorded arrays of one loop, cut at ``end_ns``: t [s], loads (n, stations, 4), gust (n, strips),
+    surfaces (n, surfaces); BatteryError when a step is missing."""
+    with link.lock:
+        stamps = np.array(link.odom_stamps, dtype=np.int64)
+        loads, gusts, samples = list(link.loads), list(link.gusts), list(link.samples)
+        names = list(link.names or [])
+    n = int(np.count_nonzero(stamps < end_ns))
+    expected = np.arange(n, dtype=np.int64) * dt_ns
+    if n < 2 or not np.array_equal(stamps[:n], expected):
+        raise BatteryError(f'{title} run: odom stamps are not the steps 0..{n - 1} (samples lost?)')
+    st = {t: pos for t, pos in samples}
+    if len(loads) < n or len(gusts) < n or any(int(t) not in st for t in expected):
+        raise BatteryError(f'{title} run: lost samples (odom {n}, wing/loads {len(loads)}, gust/velocity '
+                           f'{len(gusts)}, control_surfaces/state {sum(int(t) in st for t in expected)})')
+    return {'t_s': expected / _NS, 'loads': np.array(loads[:n]), 'gust': np.array(gusts[:n]),
+            'surfaces': np.array([st[int(t)] for t in expected]), 'surface_names': names}
+
+
+def fly_scenario(key, sim_params, controller, duration_s, timeout_s, *, cwd=None, say=None):
+    """Fly one scenario open and closed loop; returns the recorded runs.
+
+    Parameters
+    ----------
+    key : str
+        The case (where its DDS domain search starts).
+    sim_params : dict
+        Parameters of the simulator node over ``config/flexgust_node.yaml`` (gust, payload, dt_s,
+        lockstep_timeout_s, ...).
+    controller : sequence of str
+        The controller's command line (``{python}``, ``{config}`` expanded).
+    duration_s : float
+        [s] sim time of each loop.
+    timeout_s : float
+        [s] wall limit of the whole case.
+
+    Returns
+    -------
+    dict
+        ``open`` and ``closed``: {``t_s``, ``loads``, ``gust``, ``surfaces``, ``surface_names``,
+        ``lockstep_timeouts``, ``lockstep_stamp_mismatch``, ``commands_accepted``, ``steps``,
+        ``wall_s``}; ``stations`` (table, column names) of ``wing/stations``, ``trim`` (surface ->
+        rad), ``dt_s``, ``domain``.
+
+    Raises
+    ------
+    BatteryError
+        A child that dies, a failed service, lost samples, or the wall limit.
+    """
+    from std_srvs.srv import Trigger
+
+    from .demo import DemoError, Run
+
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # the driver's own contexts
+    os.environ.pop('ROS_LOCALHOST_ONLY', None)
+    say = say or (lambda _text: None)
+    deadline = time.monotonic() + timeout_s
+    argv = controller_argv(controller)
+    log_dir = Path(tempfile.mkdtemp(prefix='flexgust_battery_'))
+    claim = claim_domain(key)
+    link = claim.link
+    run = None
+    try:
+        params = {'markers_rate_hz': 0.0, 'diagnostics_rate_hz': 10.0, **sim_params}
+        run = Run('case', 'open-loop', claim.domain, link, params, None, log_dir, None, own_group=True, cwd=cwd)
+        _wait(lambda: link.trim is not None and link.stations is not None and link.pause_ready(), deadline,
+              run.alive, 'the simulator was not ready')
+        dt_s = float(sim_params.get('dt_s', 0.01))
+        dt_ns = int(round(dt_s * _NS))
+        end_ns = int(round(duration_s * _NS))
+        out = {'stations': link.stations, 'trim': dict(link.trim), 'dt_s': dt_s, 'domain': claim.domain}
+        # open loop: the driver answers every state with trim
+        link.answer_with_trim(True)
+        res = run.fly(duration_s, deadline, say, rms=False)
+        out['open'] = {**_take(link, end_ns, dt_ns, 'open-loop'), **_counters(res, None)}
+        link.answer_with_trim(False)
+        # closed loop on the same seed: reset to t = 0, start the controller, then unpause
+        r = link.call(Trigger, ifc.SRV_RESET.path(), Trigger.Request(), max(1.0, deadline - time.monotonic()),
+                      run.alive)
+        if not r.success:
+            raise BatteryError(f'{ifc.SRV_RESET.path()} failed: {r.message}')
+        run.title = 'closed-loop'
+        run.start_controller(argv)
+        _wait(lambda: link.node.count_publishers(ifc.COMMAND.name) > 0, deadline, run.alive,
+              f'the controller published nothing on {ifc.COMMAND.name}')
+        time.sleep(LATCH_S)
+        res = run.fly(duration_s, deadline, say, rms=False)
+        out['closed'] = {**_take(link, end_ns, dt_ns, 'closed-loop'), **_counters(res, out['open'])}
+        return out
+    except DemoError as exc:
+        child = exc.args[1] if len(exc.args) > 1 else None
+        tail = f' (last line of its log: {child.tail(1).strip()!r})' if child is not None else ''
+        raise BatteryError(f'{exc.args[0]}{tail}') from None
+    finally:
+        if run is not None:
+            run.kill()
+        claim.release()
+        shutil.rmtree(log_dir, ignore_errors=True)
+
+
+def _counters(res, before):
+    """The lockstep counters of a loop (``before``: those of the earlier loop of the same node)."""
+    keys = ('lockstep_timeouts', 'lockstep_stamp_mismatch', 'commands_accepted')
+    out = {k: int(res[k]) - (int(before[k + '_total']) if before else 0) for k in keys}
+    out.update({k + '_total': int(res[k]) for k in keys})
+    out.update({'steps': int(res['steps']), 'wall_s': float(res['wall_s'])})
+    return out
