@@ -20,6 +20,10 @@ Analyses
 ``envelope``        trim values, the phugoid, the unstable modes, the spectral abscissa.
 ``monte_carlo``     one seed of turbulence: RMS, peaks and level-crossing counts of the outputs,
                     beside Rice's N(y) = N0 T exp(-y^2 / (2 sigma^2)) from the frequency domain.
+``controller_battery``  one scenario flown in ROS 2 lockstep against the simulator node, open and
+                    closed loop on the same seed (:func:`flexgust_ros.ros.battery.fly_scenario`):
+                    RMS and peak of the loads, flaps and gust, and their reduction.  It needs
+                    no operating point in the worker (the node trims for itself).
 """
 
 from __future__ import annotations
@@ -287,3 +291,136 @@ def monte_carlo(case, resources):
 #: analysis name -> function(case, resources) -> rows, or (rows, stopping error)
 ANALYSIS_FUNCTIONS = {"design_loads": design_loads, "discrete_gust": discrete_gust, "envelope": envelope,
                       "monte_carlo": monte_carlo}
+
+
+# --------------------------------------------------------------------------------------------
+# Controller scenario battery
+# --------------------------------------------------------------------------------------------
+
+#: the battery's aliases of load stations at the reference node (the wing root of each half-wing)
+BATTERY_ALIASES = {"midspan_bending_moment": "M2", "midspan_shear": "F3", "midspan_twisting_moment": "M1"}
+
+
+def battery_station(name, stations):
+    """(canonical name, row in wing/loads, quantity column) of a battery output, from the node's
+    ``wing/stations`` table (node, side, ...); ``InputError`` when the aircraft has no such station."""
+    from ..errors import InputError
+
+    table, columns = stations
+    nodes, sides = table[:, columns.index("node")], table[:, columns.index("side")]
+    if name in BATTERY_ALIASES:
+        ref = (int(nodes.max()) - 1) // 2 + 1  # the middle node: the reference node of the model
+        name = f"{BATTERY_ALIASES[name]}@{ref}r"
+    quantity, where = name.split("@", 1)
+    node, side = int(where[:-1]), 1 if where[-1] == "r" else -1
+    hit = np.flatnonzero((nodes == node) & (sides == side))
+    if hit.size != 1:
+        raise InputError(f"controller_battery.outputs: {name} is not a load station of this aircraft")
+    return name, int(hit[0]), LOAD_QUANTITIES.index(quantity)
+
+
+def _reduction(a, b):
+    return 1.0 - b / a if a > 0 else math.nan
+
+
+def _signal_stats(y, ref, dt_s):
+    """RMS of y - ref, standard deviation, peak |y - ref|, largest, smallest, RMS rate (over the steps)."""
+    d = y - ref
+    rate = np.diff(y, axis=0) / dt_s
+    return {"rms": float(np.sqrt(np.mean(d ** 2))), "std": float(np.std(y)), "peak": float(np.max(np.abs(d))),
+            "max": float(np.max(y)), "min": float(np.min(y)),
+            "rate_rms": float(np.sqrt(np.mean(rate ** 2))) if rate.size else math.nan}
+
+
+BATTERY_COLUMNS = ("output", "kind", "unit", "reference_si", "rms_open_si", "rms_closed_si", "rms_reduction",
+                   "std_open_si", "std_closed_si", "std_reduction", "peak_open_si", "peak_closed_si",
+                   "peak_reduction", "max_open_si", "max_closed_si", "min_open_si", "min_closed_si",
+                   "rate_rms_open_si_per_s", "rate_rms_closed_si_per_s", "open_closed_max_difference_si",
+                   "steps", "simulated_s", "lockstep_timeouts_open", "lockstep_timeouts_closed",
+                   "lockstep_stamp_mismatch_closed", "commands_accepted_closed")
+
+
+def battery_rows(rec, outputs):
+    """The rows of one battery case from the recorded runs of :func:`~flexgust_ros.ros.battery.fly_scenario`.
+
+    One row per load output (RMS and peak of the increment from the value at t = 0, which is the
+    trim: the state starts at trim and the first command acts over the second step), per control
+    surface (about its trim deflection) and one for the gust (all strips, about zero).  The
+    reductions are 1 - closed / open.
+    """
+    o, c = rec["open"], rec["closed"]
+    dt = rec["dt_s"]
+    n = min(len(o["t_s"]), len(c["t_s"]))
+    rows = {k: [] for k in BATTERY_COLUMNS}
+    items = []
+    for name in outputs:
+        canonical, i, q = battery_station(name, rec["stations"])
+        y0, y1 = o["loads"][:n, i, q], c["loads"][:n, i, q]
+        items.append((canonical, "load", "N" if canonical.startswith("F") else "N m", y0, y1, float(y0[0])))
+    for j, surface in enumerate(o["surface_names"]):
+        items.append((surface, "surface", "rad", o["surfaces"][:n, j], c["surfaces"][:n, j],
+                      float(rec["trim"].get(surface, math.nan))))
+    items.append(("gust", "gust", "m/s", o["gust"][:n].ravel(), c["gust"][:n].ravel(), 0.0))
+    for name, kind, unit, y0, y1, ref in items:
+        if kind == "gust":
+            a = _signal_stats(y0, ref, dt)
+            b = _signal_stats(y1, ref, dt)
+            a["rate_rms"] = b["rate_rms"] = math.nan  # strips x steps: no rate
+        else:
+            a, b = _signal_stats(y0, ref, dt), _signal_stats(y1, ref, dt)
+        rows["output"].append(name)
+        rows["kind"].append(kind)
+        rows["unit"].append(unit)
+        rows["reference_si"].append(ref)
+        for k in ("rms", "std", "peak"):
+            rows[f"{k}_open_si"].append(a[k])
+            rows[f"{k}_closed_si"].append(b[k])
+            rows[f"{k}_reduction"].append(_reduction(a[k], b[k]))
+        for k in ("max", "min"):
+            rows[f"{k}_open_si"].append(a[k])
+            rows[f"{k}_closed_si"].append(b[k])
+        rows["rate_rms_open_si_per_s"].append(a["rate_rms"])
+        rows["rate_rms_closed_si_per_s"].append(b["rate_rms"])
+        rows["open_closed_max_difference_si"].append(float(np.max(np.abs(y1 - y0))))
+        rows["steps"].append(n)
+        rows["simulated_s"].append(n * dt)
+        rows["lockstep_timeouts_open"].append(o["lockstep_timeouts"])
+        rows["lockstep_timeouts_closed"].append(c["lockstep_timeouts"])
+        rows["lockstep_stamp_mismatch_closed"].append(c["lockstep_stamp_mismatch"])
+        rows["commands_accepted_closed"].append(c["commands_accepted"])
+    return rows
+
+
+def battery_scenario(case):
+    return next(sc for sc in case.parameters.scenarios if sc.name == case.detail["scenario"])
+
+
+def battery_node_parameters(case):
+    """The simulator node's parameters of a battery case: the scenario's gust, the variant's payload
+    and airspeed (the aircraft file's when not given), the battery's step and lockstep timeout."""
+    p, v = case.parameters, case.variant
+    params = battery_scenario(case).node_parameters(p.dt_s)
+    params["lockstep_timeout_s"] = float(p.lockstep_timeout_s)
+    if v.aircraft_file is not None:
+        params["aircraft_config"] = str(v.aircraft_file)
+    if v.center_pod_mass_kg is not None:
+        params["center_pod_kg"] = float(v.center_pod_mass_kg)
+    if v.airspeed_m_per_s is not None:
+        params["airspeed_mps"] = float(v.airspeed_m_per_s)
+    return params
+
+
+def controller_battery(case, resources):
+    """One scenario open and closed loop in ROS 2 lockstep (``resources`` is not used: the node trims)."""
+    from ..ros.battery import fly_scenario
+
+    p = case.parameters
+    sc = battery_scenario(case)
+    rec = fly_scenario(case.case_id, battery_node_parameters(case), p.controller, sc.duration_s, p.case_timeout_s,
+                       cwd=p.working_directory)
+    return battery_rows(rec, p.outputs)
+
+
+ANALYSIS_FUNCTIONS["controller_battery"] = controller_battery
+#: analyses that need no operating point in the worker
+WITHOUT_OPERATING_POINT = frozenset({"controller_battery"})

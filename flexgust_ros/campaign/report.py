@@ -12,6 +12,8 @@ figure                                     from
                                            against Rice's N(y) for each output
 ``envelope_stability.png``                 stable and unstable variants over centre-pod mass and
                                            airspeed, with the stability boundary
+``controller_battery_reductions.png``      RMS and peak reduction (1 - closed / open) of every
+                                           load output per battery scenario
 =========================================  ======================================================
 
 Figures need matplotlib (the ``figures`` extra); without it the report lists the tables only.
@@ -192,6 +194,53 @@ def envelope_figure(table, boundary, directory):
     return [path]
 
 
+def battery_figure(summary, directory):
+    plt = _plt()
+    idx, scen, m, out, rr, pr = _cols(summary, "case_index", "scenario", "center_pod_mass_kg", "output",
+                                      "rms_reduction", "peak_reduction")
+    cases = list(dict.fromkeys(idx.tolist()))
+    outputs = list(dict.fromkeys(out.tolist()))
+    labels = [f"{scen[idx == c][0]}\n{m[idx == c][0] / LBM_KG:.0f} lb" for c in cases]
+    fig, axes = plt.subplots(1, 2, figsize=(max(7.0, 1.6 * len(cases) + 3), 4.2), sharey=True)
+    width = 0.8 / len(outputs)
+    x = np.arange(len(cases))
+    for ax, values, title in ((axes[0], rr, "RMS reduction"), (axes[1], pr, "peak reduction")):
+        for j, name in enumerate(outputs):
+            v = [100 * values[(idx == c) & (out == name)][0] for c in cases]
+            ax.bar(x + (j - (len(outputs) - 1) / 2) * width, v, width, label=name)
+        ax.axhline(0, color="k", lw=0.8)
+        ax.set_xticks(x, labels, fontsize=7)
+        ax.set_title(f"{title}, 1 - closed / open loop")
+    axes[0].set_ylabel("[%]")
+    axes[1].legend(fontsize=7)
+    fig.tight_layout()
+    path = directory / "controller_battery_reductions.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path]
+
+
+def _battery_summary(summary):
+    idx, scen, g, m, out, unit, ro, rc, rr, po, pc, pr, flap, fr, name, to, tc, gd, sim = _cols(
+        summary, "case_index", "scenario", "gust_model", "center_pod_mass_kg", "output", "unit", "rms_open_si",
+        "rms_closed_si", "rms_reduction", "peak_open_si", "peak_closed_si", "peak_reduction", "flap_rms_closed_rad",
+        "flap_rate_rms_closed_rad_per_s", "flap_surface", "lockstep_timeouts_open", "lockstep_timeouts_closed",
+        "gust_open_closed_max_difference_m_per_s", "simulated_s")
+    lines = ["RMS and peak of the increment from the value at t = 0 (the trim), open and closed loop on the same "
+             "seed; reduction = 1 - closed / open. Flap: the surface with the largest closed-loop RMS about its "
+             "trim. Gust difference: the largest |open - closed| gust velocity of any strip and step (0: the same "
+             "gust).", "",
+             "| scenario | gust | centre pod [lb] | T [s] | output | RMS open | RMS closed | RMS reduction | peak open "
+             "| peak closed | peak reduction | flap RMS [deg] | flap rate RMS [deg/s] | timeouts open/closed "
+             "| gust difference [m/s] |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for i in range(len(idx)):
+        lines.append(f"| {scen[i]} | {g[i]} | {m[i] / LBM_KG:.0f} | {sim[i]:g} | {out[i]} | {ro[i]:.1f} {unit[i]} | "
+                     f"{rc[i]:.1f} {unit[i]} | {100 * rr[i]:.1f} % | {po[i]:.1f} | {pc[i]:.1f} | {100 * pr[i]:.1f} % | "
+                     f"{math.degrees(flap[i]):.2f} ({name[i]}) | {math.degrees(fr[i]):.2f} | {to[i]}/{tc[i]} | "
+                     f"{gd[i]:.3g} |")
+    return lines
+
+
 def _read(out, name):
     p = out / f"{name}.parquet"
     return pq.read_table(p) if p.exists() else None
@@ -217,6 +266,8 @@ def write_report(campaign, out, tables, *, figures=True, report=True):
                 figs += monte_carlo_figure(_read(out, "monte_carlo_rice"), fig_dir)
             if "envelope" in tables:
                 figs += envelope_figure(tables["envelope"], _read(out, "envelope_boundary"), fig_dir)
+            if "controller_battery" in tables and _read(out, "controller_battery_summary") is not None:
+                figs += battery_figure(_read(out, "controller_battery_summary"), fig_dir)
     written += figs
     if report:
         path = out / "report.md"
@@ -234,7 +285,8 @@ def _markdown(campaign, out, tables, figs, note):
         ids = t.column("case_id").to_numpy(zero_copy_only=False)
         failed = len(set(ids[status != "ok"]))
         lines.append(f"| [`{name}.parquet`]({name}.parquet) | {t.num_rows} | {len(set(ids))} | {failed} |")
-    for extra in ("design_loads_envelope", "discrete_gust_envelope", "envelope_boundary", "monte_carlo_rice"):
+    for extra in ("design_loads_envelope", "discrete_gust_envelope", "envelope_boundary", "monte_carlo_rice",
+                  "controller_battery_summary"):
         if (out / f"{extra}.parquet").exists():
             lines.append(f"| [`{extra}.parquet`]({extra}.parquet) | summary | | |")
     if "design_loads" in tables:
@@ -245,6 +297,8 @@ def _markdown(campaign, out, tables, figs, note):
         lines += ["", "## Stability boundary", ""] + _boundary_summary(_read(out, "envelope_boundary"))
     if "monte_carlo" in tables and (out / "monte_carlo_rice.parquet").exists():
         lines += ["", "## Level crossings against Rice's formula", ""] + _rice_summary(_read(out, "monte_carlo_rice"))
+    if "controller_battery" in tables and (out / "controller_battery_summary.parquet").exists():
+        lines += ["", "## Controller scenario battery", ""] + _battery_summary(_read(out, "controller_battery_summary"))
     lines += ["", "## Figures", ""]
     if note:
         lines.append(note)

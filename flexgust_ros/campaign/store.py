@@ -47,6 +47,13 @@ COLUMN_UNITS = {
     "rms_fd_si": "*", "rms_sampled_si": "*", "rms_td_si": "*", "n0_hz_fd": "Hz", "n0_hz_sampled": "Hz", "peak_max_si": "*", "peak_min_si": "*", "expected_peak_si": "*",
     "ratio_to_uniform": "-", "level_sigma": "sigma of the frequency domain", "up_crossings": "count",
     "down_crossings": "count", "rice_expected": "count",
+    # controller_battery
+    "reference_si": "*", "rms_open_si": "*", "rms_closed_si": "*", "std_open_si": "*", "std_closed_si": "*",
+    "peak_open_si": "*", "peak_closed_si": "*", "max_open_si": "*", "max_closed_si": "*", "min_open_si": "*",
+    "min_closed_si": "*", "rate_rms_open_si_per_s": "* per s", "rate_rms_closed_si_per_s": "* per s",
+    "open_closed_max_difference_si": "*", "rms_reduction": "-", "std_reduction": "-", "peak_reduction": "-",
+    "steps": "count", "lockstep_timeouts_open": "count", "lockstep_timeouts_closed": "count",
+    "lockstep_stamp_mismatch_closed": "count", "commands_accepted_closed": "count", "seed": "-",
 }
 
 

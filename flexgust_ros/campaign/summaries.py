@@ -16,6 +16,10 @@ table                          rows
 ``monte_carlo_rice``           per variant, plant, output and level: the mean count over seeds,
                                its standard error (seed-to-seed scatter / sqrt(n)), Rice's count
                                and their difference in standard errors
+``controller_battery_summary`` per battery case and load output: RMS and peak open and closed
+                               loop and their reductions, beside the case's largest flap RMS and
+                               RMS rate (closed loop), its lockstep timeouts and the largest
+                               open/closed difference of the gust (0: the same gust)
 =============================  ===============================================================
 """
 
@@ -204,11 +208,44 @@ def monte_carlo_rice(table):
     return _table(rows)
 
 
+def controller_battery_summary(table):
+    ok = _ok(table)
+    if ok.num_rows == 0:
+        return None
+    keys = ("case_index", "scenario", "gust_model", "center_pod_mass_kg", "airspeed_m_per_s")
+    c = _cols(ok, (*keys, "output", "kind", "unit", "rms_open_si", "rms_closed_si", "rms_reduction", "peak_open_si",
+                   "peak_closed_si", "peak_reduction", "rate_rms_closed_si_per_s", "open_closed_max_difference_si",
+                   "lockstep_timeouts_open", "lockstep_timeouts_closed", "simulated_s"))
+    rows = {k: [] for k in (*keys, "output", "unit", "rms_open_si", "rms_closed_si", "rms_reduction", "peak_open_si",
+                            "peak_closed_si", "peak_reduction", "flap_rms_closed_rad", "flap_surface",
+                            "flap_rate_rms_closed_rad_per_s", "gust_open_closed_max_difference_m_per_s",
+                            "lockstep_timeouts_open", "lockstep_timeouts_closed", "simulated_s")}
+    for _, idx in _groups({"case_index": c["case_index"]}, ("case_index",)).items():
+        surfaces = [i for i in idx if c["kind"][i] == "surface"]
+        gust = [i for i in idx if c["kind"][i] == "gust"]
+        flap = max(surfaces, key=lambda i: c["rms_closed_si"][i]) if surfaces else None
+        for i in (i for i in idx if c["kind"][i] == "load"):
+            for k in keys:
+                rows[k].append(_key(c[k][i]))
+            for k in ("output", "unit", "rms_open_si", "rms_closed_si", "rms_reduction", "peak_open_si",
+                      "peak_closed_si", "peak_reduction", "lockstep_timeouts_open", "lockstep_timeouts_closed",
+                      "simulated_s"):
+                rows[k].append(_key(c[k][i]))
+            rows["flap_surface"].append(str(c["output"][flap]) if flap is not None else "")
+            rows["flap_rms_closed_rad"].append(float(c["rms_closed_si"][flap]) if flap is not None else math.nan)
+            rows["flap_rate_rms_closed_rad_per_s"].append(float(c["rate_rms_closed_si_per_s"][flap])
+                                                          if flap is not None else math.nan)
+            rows["gust_open_closed_max_difference_m_per_s"].append(
+                float(c["open_closed_max_difference_si"][gust[0]]) if gust else math.nan)
+    return _table(rows)
+
+
 #: summary table name -> (analysis, function)
 SUMMARIES = {"design_loads_envelope": ("design_loads", design_loads_envelope),
              "discrete_gust_envelope": ("discrete_gust", discrete_gust_envelope),
              "envelope_boundary": ("envelope", envelope_boundary),
-             "monte_carlo_rice": ("monte_carlo", monte_carlo_rice)}
+             "monte_carlo_rice": ("monte_carlo", monte_carlo_rice),
+             "controller_battery_summary": ("controller_battery", controller_battery_summary)}
 
 
 def summaries(tables):

@@ -30,7 +30,7 @@ from ..config import load_aircraft
 from ..errors import FlexgustError
 from ..simulation import LinearPlant, SimulationSettings, build_simulator, sampled_output_statistics
 from ..simulation.settings import TurbulenceSettings
-from .analyses import ANALYSIS_FUNCTIONS
+from .analyses import ANALYSIS_FUNCTIONS, WITHOUT_OPERATING_POINT
 from .isa import isa_density
 
 #: variants whose operating point (and plants) a worker keeps; a plant with turbulence kernels
@@ -138,11 +138,15 @@ def run_case(case):
     out = {"case_id": case.case_id, "analysis": case.analysis, "index": case.index, "status": "ok", "rows": None,
            "error_type": None, "error": None, "error_time_s": None, "worker": worker_name()}
     with blas_threads(1):
-        res, cached = resources(case.variant)
+        if case.analysis in WITHOUT_OPERATING_POINT:  # e.g. the battery: the simulator node trims itself
+            res, cached = None, False
+            out["operating_point_s"] = 0.0
+        else:
+            res, cached = resources(case.variant)
+            out["operating_point_s"] = 0.0 if cached else res.solve_s
         out["cached"] = cached
-        out["operating_point_s"] = 0.0 if cached else res.solve_s
         try:
-            if res.error is not None:
+            if res is not None and res.error is not None:
                 raise res.error
             result = ANALYSIS_FUNCTIONS[case.analysis](case, res)
             rows, stopped = result if isinstance(result, tuple) else (result, None)

@@ -10,10 +10,13 @@ computed by the campaign layer.
 One case, on a DDS domain of its own (:func:`claim_domain`):
 
 1. the simulator node starts paused in lockstep with the scenario's gust, payload and airspeed;
-2. **open loop**: no controller process; the driver answers every state with an empty command
-   stamped like it (a valid lockstep answer that leaves the trim deflections in place);
-3. the node is reset (t = 0, the same turbulence seed, trim), the controller's command line is
-   started, and once it publishes commands the node is unpaused: **closed loop**;
+2. **closed loop**: the controller's command line starts with the node (its start-up overlaps
+   the node's trim and modes); once it publishes commands and subscribes to ``odom`` the node is
+   unpaused;
+3. the controller is stopped (SIGINT, exit status 0 expected), the node is reset (t = 0, the same
+   turbulence seed, trim) and flies again: **open loop**, no controller process; the driver answers
+   every state with an empty command stamped like it (a valid lockstep answer that leaves the trim
+   deflections in place);
 4. each loop flies until ``control_surfaces/state`` reports the scenario's duration, is paused from
    the driver's callback (a few steps of overshoot, cut off by stamp), and ``/diagnostics`` after
    the pause gives the lockstep counters (counted since the node's start: the closed loop's are the
@@ -51,6 +54,8 @@ PROBE_S = 0.5
 LOCK_DIR = Path(tempfile.gettempdir()) / 'flexgust_ros_dds_domains'
 #: [s] after the controller connects, for the latched trim and stations to reach it (as the demo)
 LATCH_S = 0.5
+#: [s] SIGINT -> exit of the controller before it is killed
+STOP_TIMEOUT_S = 10.0
 _NS = 1_000_000_000
 
 
@@ -123,19 +128,20 @@ def _take(link, end_ns, dt_ns, title):
     """The recorded arrays of one loop, cut at ``end_ns``: t [s], loads (n, stations, 4), gust (n, strips),
     surfaces (n, surfaces); BatteryError when a step is missing."""
     with link.lock:
-        stamps = np.array(link.odom_stamps, dtype=np.int64)
         loads, gusts, samples = list(link.loads), list(link.gusts), list(link.samples)
         names = list(link.names or [])
+    # the stamps of control_surfaces/state (wing/loads and gust/velocity have no header: the k-th
+    # message of each is step k, complete when every stamp from 0 arrived, in order)
+    stamps = np.array([t for t, _ in samples], dtype=np.int64)
     n = int(np.count_nonzero(stamps < end_ns))
     expected = np.arange(n, dtype=np.int64) * dt_ns
     if n < 2 or not np.array_equal(stamps[:n], expected):
-        raise BatteryError(f'{title} run: odom stamps are not the steps 0..{n - 1} (samples lost?)')
-    st = {t: pos for t, pos in samples}
-    if len(loads) < n or len(gusts) < n or any(int(t) not in st for t in expected):
-        raise BatteryError(f'{title} run: lost samples (odom {n}, wing/loads {len(loads)}, gust/velocity '
-                           f'{len(gusts)}, control_surfaces/state {sum(int(t) in st for t in expected)})')
+        raise BatteryError(f'{title} run: control_surfaces/state stamps are not the steps 0..{n - 1} (samples lost)')
+    if len(loads) < n or len(gusts) < n:
+        raise BatteryError(f'{title} run: lost samples (control_surfaces/state {n}, wing/loads {len(loads)}, '
+                           f'gust/velocity {len(gusts)} of {n} steps)')
     return {'t_s': expected / _NS, 'loads': np.array(loads[:n]), 'gust': np.array(gusts[:n]),
-            'surfaces': np.array([st[int(t)] for t in expected]), 'surface_names': names}
+            'surfaces': np.array([pos for _, pos in samples[:n]]), 'surface_names': names}
 
 
 def fly_scenario(key, sim_params, controller, duration_s, timeout_s, *, cwd=None, say=None):
@@ -175,7 +181,8 @@ def fly_scenario(key, sim_params, controller, duration_s, timeout_s, *, cwd=None
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # the driver's own contexts
     os.environ.pop('ROS_LOCALHOST_ONLY', None)
     say = say or (lambda _text: None)
-    deadline = time.monotonic() + timeout_s
+    t_start = time.monotonic()
+    deadline = t_start + timeout_s
     argv = controller_argv(controller)
     log_dir = Path(tempfile.mkdtemp(prefix='flexgust_battery_'))
     claim = claim_domain(key)
@@ -183,30 +190,44 @@ def fly_scenario(key, sim_params, controller, duration_s, timeout_s, *, cwd=None
     run = None
     try:
         params = {'markers_rate_hz': 0.0, 'diagnostics_rate_hz': 10.0, **sim_params}
-        run = Run('case', 'open-loop', claim.domain, link, params, None, log_dir, None, own_group=True, cwd=cwd)
+        # the controller starts with the simulator (its start-up hides behind the node's trim and
+        # modes); nothing steps before the node is unpaused
+        run = Run('case', 'closed-loop', claim.domain, link, params, argv, log_dir, None, own_group=True, cwd=cwd)
         _wait(lambda: link.trim is not None and link.stations is not None and link.pause_ready(), deadline,
               run.alive, 'the simulator was not ready')
+        say(f'simulator ready ({time.monotonic() - t_start:.1f} s)')
         dt_s = float(sim_params.get('dt_s', 0.01))
         dt_ns = int(round(dt_s * _NS))
         end_ns = int(round(duration_s * _NS))
         out = {'stations': link.stations, 'trim': dict(link.trim), 'dt_s': dt_s, 'domain': claim.domain}
-        # open loop: the driver answers every state with trim
-        link.answer_with_trim(True)
+        # closed loop: the controller connected (a publisher on the command topic, a subscriber on odom)
+        _wait(lambda: link.node.count_publishers(ifc.COMMAND.name) > 0
+              and link.node.count_subscribers(ifc.ODOM.name) > 0, deadline, run.alive,
+              f'the controller did not connect (a publisher on {ifc.COMMAND.name}, a subscriber on {ifc.ODOM.name})')
+        time.sleep(LATCH_S)
+        say(f'closed loop ({time.monotonic() - t_start:.1f} s)')
         res = run.fly(duration_s, deadline, say, rms=False)
-        out['open'] = {**_take(link, end_ns, dt_ns, 'open-loop'), **_counters(res, None)}
-        link.answer_with_trim(False)
-        # closed loop on the same seed: reset to t = 0, start the controller, then unpause
+        out['closed'] = {**_take(link, end_ns, dt_ns, 'closed-loop'), **_counters(res, None)}
+        # open loop on the same seed: the controller stopped, the node reset to t = 0 (trim), the
+        # driver answers every state with trim
+        rc = run.gla.stop(timeout=STOP_TIMEOUT_S)
+        run.children.remove(run.gla)
+        if rc != 0:
+            raise BatteryError(f'the controller exited with status {rc} after SIGINT (expected 0; last line of its '
+                               f'log: {run.gla.tail(1).strip()!r})')
+        run.gla = None
         r = link.call(Trigger, ifc.SRV_RESET.path(), Trigger.Request(), max(1.0, deadline - time.monotonic()),
                       run.alive)
         if not r.success:
             raise BatteryError(f'{ifc.SRV_RESET.path()} failed: {r.message}')
-        run.title = 'closed-loop'
-        run.start_controller(argv)
-        _wait(lambda: link.node.count_publishers(ifc.COMMAND.name) > 0, deadline, run.alive,
-              f'the controller published nothing on {ifc.COMMAND.name}')
-        time.sleep(LATCH_S)
+        run.title = 'open-loop'
+        link.answer_with_trim(True)
+        _wait(link.answering, deadline, run.alive, 'the driver\'s trim answers did not connect to the simulator')
+        say(f'open loop ({time.monotonic() - t_start:.1f} s)')
         res = run.fly(duration_s, deadline, say, rms=False)
-        out['closed'] = {**_take(link, end_ns, dt_ns, 'closed-loop'), **_counters(res, out['open'])}
+        out['open'] = {**_take(link, end_ns, dt_ns, 'open-loop'), **_counters(res, out['closed'])}
+        link.answer_with_trim(False)
+        say(f'done ({time.monotonic() - t_start:.1f} s)')
         return out
     except DemoError as exc:
         child = exc.args[1] if len(exc.args) > 1 else None

@@ -139,13 +139,11 @@ class Link:
         self._JointState = JointState
         if record:
             from std_msgs.msg import Float64MultiArray
-            from nav_msgs.msg import Odometry
 
+            # (no odom subscription: the simulator takes a subscriber on odom for a controller)
             deep = ifc.STATE_QOS.profile(depth=1000)
-            self.odom_stamps = []
             self.node.create_subscription(Float64MultiArray, ifc.LOADS.name, self._on_loads, deep)
             self.node.create_subscription(Float64MultiArray, ifc.GUST.name, self._on_gust, deep)
-            self.node.create_subscription(Odometry, ifc.ODOM.name, self._on_odom_stamp, deep)
             self.node.create_subscription(Float64MultiArray, ifc.STATIONS.name, self._on_stations,
                                           ifc.LATCHED_QOS.profile())
         self._thread = threading.Thread(target=self._spin, name=f'rclpy domain {domain}', daemon=True)
@@ -185,11 +183,6 @@ class Link:
             if self.end_ns is not None:
                 self.gusts.append(np.array(msg.data, dtype=float))
 
-    def _on_odom_stamp(self, msg):
-        with self.lock:
-            if self.end_ns is not None:
-                self.odom_stamps.append(msg.header.stamp.sec * _NS + msg.header.stamp.nanosec)
-
     def _on_stations(self, msg):
         d0, d1 = msg.layout.dim[0].size, msg.layout.dim[1].size
         with self.lock:
@@ -201,6 +194,11 @@ class Link:
         cmd = self._JointState()
         cmd.header.stamp = msg.header.stamp
         self._answer_pub.publish(cmd)
+
+    def answering(self):
+        """The trim answers are connected both ways to the simulator (odom in, commands out)."""
+        return (self._answer_pub is not None and self._answer_pub.get_subscription_count() > 0
+                and self._answer_sub.get_publisher_count() > 0)
 
     def answer_with_trim(self, on):
         """Be the lockstep's controller (``on``) or stop being one: a publisher on
@@ -237,8 +235,6 @@ class Link:
             self.end_ns = int(end_ns)
             self.samples = []
             self.loads, self.gusts = [], []
-            if hasattr(self, 'odom_stamps'):
-                self.odom_stamps = []
             self.first_wall = self.last_wall = None
             self.pause_future = None
 
