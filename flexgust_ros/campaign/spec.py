@@ -336,7 +336,7 @@ class ControllerBattery:
             key = f"controller_battery.scenarios[{i}]"
             if not sc.name.strip():
                 raise ConfigError(f"{key}.name: expected a non-empty name")
-            if names.count(sc.name) > 1:
+            if sc.name in names[:i]:
                 raise ConfigError(f"{key}.name = {sc.name!r}: repeated scenario name")
             if sc.gust_model not in BATTERY_GUSTS:
                 raise ConfigError(f"{key}.gust_model = {sc.gust_model.value!r}: expected one of "
