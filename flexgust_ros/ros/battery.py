@@ -45,17 +45,22 @@ from ..errors import FlexgustError
 from . import interface as ifc
 
 #: DDS domains of the battery: on Linux, 215-232 are clear of the ephemeral ports as are 0-101
-#: (ROS 2 Jazzy documentation, "The ROS_DOMAIN_ID", platform-specific constraints); 1-100 are left
-#: to the tests and ``flexgust demo``
+#: (ROS 2 Jazzy documentation, "About Domain ID", platform-specific constraints); the tests and
+#: ``flexgust demo`` use 1-200
 DOMAINS = tuple(range(215, 233))
 #: [s] how long a candidate domain is watched for other nodes before it is used
 PROBE_S = 0.5
 #: where the domain locks live (one file per domain, flock: released when the process dies)
 LOCK_DIR = Path(tempfile.gettempdir()) / 'flexgust_ros_dds_domains'
-#: [s] after the controller connects, for the latched trim and stations to reach it (as the demo)
-LATCH_S = 0.5
-#: [s] SIGINT -> exit of the controller before it is killed
+#: [s] after the controller shows up in the graph: for the latched trim and stations to reach it and
+#: for its odom subscription to match the simulator's writer (a state sent before that is lost and
+#: costs one lockstep timeout; 0.5 s, the demo's wait, was seen to be too short at a load of 7 on 2 cores)
+LATCH_S = 1.0
+#: [s] SIGINT -> exit of the controller before it is killed (between the loops)
 STOP_TIMEOUT_S = 10.0
+#: [s] SIGINT -> exit of any child at the end of a case before its group is killed (a node inside a
+#: LAPACK call of its start-up does not see SIGINT until the call returns)
+KILL_TIMEOUT_S = 3.0
 _NS = 1_000_000_000
 
 
@@ -235,7 +240,7 @@ def fly_scenario(key, sim_params, controller, duration_s, timeout_s, *, cwd=None
         raise BatteryError(f'{exc.args[0]}{tail}') from None
     finally:
         if run is not None:
-            run.kill()
+            run.kill(timeout=KILL_TIMEOUT_S)
         claim.release()
         shutil.rmtree(log_dir, ignore_errors=True)
 

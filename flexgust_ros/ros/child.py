@@ -98,6 +98,8 @@ class ChildNode:
         self._echo = echo
         self.own_group = bool(own_group)
         command = list(argv) if argv is not None else [sys.executable, '-m', module, '--ros-args', *args]
+        #: what runs, for messages: the module, or the command line (shortened)
+        self.what = module if argv is None else ' '.join(command)[:80]
         if self.own_group:
             command = [sys.executable, '-c', _DIE_WITH_PARENT, str(os.getpid()), *command]
         try:

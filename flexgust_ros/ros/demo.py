@@ -369,7 +369,7 @@ class Run:
         for c in self.children:
             rc = c.returncode()
             if rc is not None:
-                raise DemoError(f'{c.name} ({c.popen.args[2]}) {_exit_text(rc)} during the {self.title} run', c)
+                raise DemoError(f'{c.name} ({c.what}) {_exit_text(rc)} during the {self.title} run', c)
 
     def ready(self):
         """The simulator serves its pause service and sent its trim; the controller publishes commands."""
@@ -492,10 +492,11 @@ class Run:
             c, rc = bad[0]
             raise DemoError(f'{c.name} {_exit_text(rc)} after SIGINT (expected status 0)', c)
 
-    def kill(self):
+    def kill(self, timeout=10.0):
+        """Stop every child (SIGINT, SIGKILL after ``timeout``), whatever state it is in."""
         for c in self.children:
             try:
-                c.stop(timeout=10.0)
+                c.stop(timeout=timeout)
             except Exception:  # noqa: BLE001 - best effort in cleanup
                 pass
 
