@@ -1,4 +1,5 @@
-"""Load and controller campaigns on Dask: many aircraft variants and gust cases, one table per analysis.
+"""Load and controller campaigns on Dask: many aircraft variants and gust cases, one table per analysis
+(the controller battery flies the simulator node and a controller in ROS 2: :mod:`flexgust_ros.ros.battery`).
 
 An adapter over the simulator interface and the analysis layer (the numerics never import it).
 

@@ -189,10 +189,10 @@ def fly_scenario(key, sim_params, controller, duration_s, timeout_s, *, cwd=None
     t_start = time.monotonic()
     deadline = t_start + timeout_s
     argv = controller_argv(controller)
-    log_dir = Path(tempfile.mkdtemp(prefix='flexgust_battery_'))
     claim = claim_domain(key)
     link = claim.link
     run = None
+    log_dir = Path(tempfile.mkdtemp(prefix='flexgust_battery_'))
     try:
         params = {'markers_rate_hz': 0.0, 'diagnostics_rate_hz': 10.0, **sim_params}
         # the controller starts with the simulator (its start-up hides behind the node's trim and
