@@ -232,6 +232,105 @@ def test_discrete_gust_peaks_follow_the_gust_law_and_linearity(baseline):
     assert np.all(np.array(up["peak_increment_si"]) >= 0)
 
 
+def test_the_nonlinear_plant_flies_the_discrete_gusts_and_the_turbulence_seeds(baseline, tmp_path):
+    """``plant: [linear, nonlinear]`` runs the time-domain cases on both plants of one operating point
+    (config/campaigns/discrete_gust.yaml and monte_carlo_plants.yaml in small).  A 30 ft gust of
+    U_ds = 2.7 ft/s: the nonlinear increments are within 2 % of the linear ones and no longer mirror
+    images (measured: M2@16r +0.8 % up, -0.4 % down).  One 10 s turbulence seed on the nonlinear
+    plant: its Rice counts use the paper-band statistics of the linearization (the sampled-system
+    PSD exists for the linear plant only)."""
+    from flexgust_ros.campaign.summaries import summaries
+    from flexgust_ros.simulation import LinearPlant, NonlinearPlant
+
+    gusts = campaign("""
+        units: us_customary
+        name: both plants
+        variants:
+          plant: [linear, nonlinear]
+        analyses:
+          discrete_gust:
+            gradients_ft: [30]
+            settle_s: 3
+        """, tmp_path, "gusts.yaml")
+    seeds = campaign("""
+        units: us_customary
+        name: nonlinear seeds
+        variants:
+          plant: [nonlinear]
+        analyses:
+          monte_carlo:
+            seeds: [1]
+            duration_s: 10
+            transient_s: 2
+            outputs: [midspan_bending_moment]
+            levels_sigma: [0, 1]
+        """, tmp_path, "seeds.yaml")
+    for c in (gusts, seeds):
+        cases = spec.expand(c)
+        outcomes = {name: [worker.run_case(k) for k in v] for name, v in cases.items()}
+        assert all(o["status"] == "ok" for v in outcomes.values() for o in v)
+        store = ResultStore(tmp_path / c.name, c, cases)
+        for name in cases:
+            for k, o in zip(cases[name], outcomes[name]):
+                store.write(k, o)
+        derived = summaries({name: store.assemble(name)[0] for name in cases})
+        if c is gusts:
+            assert set(derived["discrete_gust_envelope"].column("plant").to_pylist()) == {"linear", "nonlinear"}
+            gust_cases, gust_outcomes = cases["discrete_gust"], outcomes["discrete_gust"]
+        else:
+            assert set(derived["monte_carlo_rice"].column("plant").to_pylist()) == {"nonlinear"}
+            (mc,) = [o["rows"] for o in outcomes["monte_carlo"]]
+
+    res, cached = worker.resources(gust_cases[0].variant)
+    assert cached  # the baseline's operating point: both plants are built about it
+    assert isinstance(res.simulator(PlantKind.NONLINEAR, 0.01), NonlinearPlant)
+    assert isinstance(res.simulator(PlantKind.LINEAR, 0.01), LinearPlant)
+    inc = {}
+    for k, o in zip(gust_cases, gust_outcomes):
+        i = o["rows"]["output"].index("M2@16r")
+        inc[(k.variant.plant, k.detail["direction"])] = o["rows"]["peak_increment_si"][i]
+    lin, nl = PlantKind.LINEAR, PlantKind.NONLINEAR
+    assert inc[(lin, 1)] == pytest.approx(inc[(lin, -1)], rel=1e-9)
+    for d in (1, -1):
+        assert inc[(nl, d)] == pytest.approx(inc[(lin, d)], rel=0.02)
+    assert abs(inc[(nl, 1)] - inc[(nl, -1)]) > 1e-3 * inc[(lin, 1)]
+
+    assert all(math.isnan(v) for v in mc["rms_sampled_si"])
+    for j, k in enumerate(mc["level_sigma"]):
+        sigma, n0 = mc["rms_fd_si"][j], mc["n0_hz_fd"][j]
+        assert mc["rice_expected"][j] == pytest.approx(analyses.rice_rate(n0, sigma, k * sigma) * 10.0)
+        assert mc["rms_td_si"][j] > 0 and mc["counted_s"][j] == pytest.approx(10.0)
+
+
+def test_an_analysis_without_any_trimmed_variant_still_gives_its_tables_and_report(tmp_path):
+    """Every case failed (no trim): the tables hold the error rows, the summaries are left out, the
+    report and the stability figure say so (they used to stop on the missing value columns)."""
+    from dask.distributed import Client, LocalCluster
+
+    from flexgust_ros.campaign.report import write_report
+    from flexgust_ros.campaign.runner import run_campaign
+
+    c = campaign("""
+        units: us_customary
+        name: nothing trims
+        variants: {center_pod_mass_lbm: [20000], plant: [linear, nonlinear]}
+        analyses: {design_loads: {}, envelope: {}, discrete_gust: {gradients_ft: [30]},
+                   monte_carlo: {seeds: [1], duration_s: 10}}
+        """, tmp_path)
+    with LocalCluster(processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        summary = run_campaign(c, tmp_path / "out", client=client)
+    assert summary.failed == {"TrimError": 8}
+    assert {k: t.num_rows for k, t in summary.tables.items()} == {"design_loads": 1, "discrete_gust": 4,
+                                                                  "envelope": 1, "monte_carlo": 2}
+    files = write_report(c, tmp_path / "out", summary.tables)
+    assert (tmp_path / "out" / "report.md") in files
+    assert "No variant had a stable trim" in (tmp_path / "out" / "report.md").read_text()
+    from flexgust_ros.campaign.summaries import SUMMARIES
+
+    assert not any((tmp_path / "out" / f"{name}.parquet").exists() for name in SUMMARIES)
+
+
 def test_envelope_row_is_the_stability_of_the_trim(baseline):
     _, _, outcomes = baseline
     r = outcomes["envelope"][0]["rows"]

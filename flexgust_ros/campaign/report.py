@@ -167,7 +167,9 @@ def monte_carlo_figure(rice, directory):
 
 def envelope_figure(table, boundary, directory):
     plt = _plt()
-    m, u, status, stable = _cols(table, "center_pod_mass_kg", "airspeed_m_per_s", "status", "stable")
+    m, u, status = _cols(table, "center_pod_mass_kg", "airspeed_m_per_s", "status")
+    # no column of the analysis's values when no variant could be trimmed: all are marked "no trim"
+    stable = _cols(table, "stable")[0] if "stable" in table.column_names else [None] * table.num_rows
     fig, ax = plt.subplots(figsize=(7, 4.5))
     ok = status == "ok"
     st = np.array([bool(x) if x is not None else False for x in stable])

@@ -58,7 +58,7 @@ def design_loads_envelope(table):
     ok = _ok(table)
     c = _cols(ok, ("gust_model", "output", "quantity", "station_m", "unit", "design_max_si", "design_min_si",
                    "center_pod_mass_kg", "airspeed_m_per_s", "altitude_m"))
-    if not c or not len(c["output"]):
+    if "output" not in c or not len(c["output"]):  # no case of the analysis succeeded
         return None
     rows = {k: [] for k in ("gust_model", "output", "quantity", "station_m", "unit", "design_max_si",
                             "max_center_pod_mass_kg", "max_airspeed_m_per_s", "max_altitude_m", "design_min_si",
@@ -90,7 +90,7 @@ def discrete_gust_envelope(table):
     t = _ok(table, ("ok", "out_of_range"))
     c = _cols(t, (*VARIANT_COLUMNS, "output", "quantity", "station_m", "unit", "trim_si", "max_si", "min_si",
                   "peak_increment_si", "gradient_m", "direction", "status"))
-    if not c or not len(c["output"]):
+    if "output" not in c or not len(c["output"]):  # no case of the analysis succeeded
         return None
     rows = {k: [] for k in (*VARIANT_COLUMNS, "output", "quantity", "station_m", "unit", "trim_si", "max_si",
                             "min_si", "critical_gradient_m", "critical_direction", "peak_increment_si", "n_cases",
@@ -166,7 +166,7 @@ def monte_carlo_rice(table):
                   "rms_sampled_si", "n0_hz_sampled",
                   "rms_td_si", "up_crossings", "down_crossings", "rice_expected", "peak_max_si", "peak_min_si",
                   "expected_peak_si", "counted_s", "seed"))
-    if not c or not len(c["output"]):
+    if "output" not in c or not len(c["output"]):  # no case of the analysis succeeded
         return None
     rows = {k: [] for k in (*VARIANT_COLUMNS, "output", "unit", "level_sigma", "level_si", "n_seeds", "counted_s",
                             "rice_expected", "mean_up", "mean_down", "mean_count", "standard_error",
