@@ -25,7 +25,9 @@ Failures (a child that dies, a failed service, no progress, the wall timeout) en
 one line and status 1; the children are always stopped (also on Ctrl-C, SIGTERM or SIGHUP).
 
 The command line (options, their checks, the report) is :mod:`flexgust_ros.cli.demo`
-(``flexgust demo``); this module imports rclpy only when it runs.
+(``flexgust demo``); this module imports rclpy only when it runs.  The campaign's controller
+battery (:mod:`flexgust_ros.ros.battery`) flies its scenarios with the same :class:`Link` (recording
+every step, and answering the lockstep with trim for its open loop) and :class:`Run`.
 """
 
 from __future__ import annotations
@@ -131,9 +133,10 @@ class Link:
                                       else ifc.CONSUMER_QOS.profile(depth=100))
         self.node.create_subscription(JointState, ifc.SURFACE_TRIM.name, self._on_trim, ifc.LATCHED_QOS.profile())
         self.node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS.name, self._on_diag, ifc.STATE_QOS.profile())
-        # the controller battery: wing/loads and gust/velocity of every step, subscribed reliably with a
-        # deep queue (a recorder that needs every sample: docs/ros-interface.md#topics); stamps in
-        # odom, the arrays in the same order (docs/ros-interface.md#step-order)
+        # the controller battery (``record``): wing/loads and gust/velocity of every step, subscribed
+        # reliably with a deep queue (a recorder that needs every sample: docs/ros-interface.md#topics);
+        # the stamps are those of control_surfaces/state, the arrays come in step order
+        # (docs/ros-interface.md#step-order)
         self.loads, self.gusts, self.stations = [], [], None
         self._answer_pub = self._answer_sub = None
         self._JointState = JointState
