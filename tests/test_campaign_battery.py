@@ -87,6 +87,8 @@ def test_scenarios_are_read_in_their_units_with_the_payload_as_the_case_variant(
      "missing key 'analyses.controller_battery.scenarios[0].duration_s'"),
     ("scenarios: [{name: g, gust_model: one_minus_cosine, duration_s: 5}]",
      "controller_battery.scenarios[0].amplitude: a one_minus_cosine scenario needs an amplitude"),
+    ("scenarios: [{name: g, gust_model: one_minus_cosine, amplitude_ft_per_s: -4, duration_s: 5}]",
+     "down gusts are not done"),
     ("scenarios: [{name: t, gust_model: non_uniform, duration_s: 5}]",
      "controller_battery.scenarios[0].sigma: a non_uniform scenario needs an RMS gust velocity"),
     ("scenarios: [{name: t, gust_model: strip, sigma_ft_per_s: 1, duration_s: 5}]",

@@ -17,7 +17,7 @@ analyses:
     scenarios:
       - {name: 1-cos H 50 ft up, gust_model: one_minus_cosine, amplitude_ft_per_s: 4.0, gradient_ft: 50, duration_s: 20}
       - {name: 1-cos H 150 ft up, gust_model: one_minus_cosine, amplitude_ft_per_s: 4.0, gradient_ft: 150, duration_s: 25}
-      - {name: 1-cos H 350 ft down, gust_model: one_minus_cosine, amplitude_ft_per_s: -4.0, gradient_ft: 350, duration_s: 40}
+      - {name: 1-cos H 350 ft up, gust_model: one_minus_cosine, amplitude_ft_per_s: 4.0, gradient_ft: 350, duration_s: 40}
       - {name: turbulence 1 ft/s L 2500 ft, gust_model: non_uniform, sigma_ft_per_s: 1.0, length_scale_ft: 2500, seed: 5, duration_s: 120}
       - {name: turbulence 3 ft/s L 2500 ft, gust_model: non_uniform, sigma_ft_per_s: 3.0, length_scale_ft: 2500, seed: 5, duration_s: 120}
       - {name: turbulence 1 ft/s L 500 ft, gust_model: non_uniform, sigma_ft_per_s: 1.0, length_scale_ft: 500, seed: 5, duration_s: 120}

@@ -249,7 +249,7 @@ class Scenario:
     seed : int
         Turbulence seed (the same open and closed loop).
     amplitude_m_per_s : float or None
-        [m/s] 1-cos peak gust velocity (negative: a down gust).
+        [m/s] 1-cos peak gust velocity, upward (the node's ``gust.sigma_mps`` is positive).
     gradient_m : float
         [m] 1-cos gradient distance H (half the gust length).
     start_s : float
@@ -349,9 +349,10 @@ class ControllerBattery:
             one_cos = sc.gust_model is TurbulenceModel.ONE_MINUS_COSINE
             stochastic = sc.gust_model in (TurbulenceModel.NON_UNIFORM, TurbulenceModel.UNIFORM,
                                            TurbulenceModel.DISCRETE)
-            if one_cos and (sc.amplitude_m_per_s is None or not 0 < abs(sc.amplitude_m_per_s) <= 30):
-                raise ConfigError(f"{key}.amplitude: a one_minus_cosine scenario needs an amplitude of 0 to 30 m/s "
-                                  "(negative: down), e.g. amplitude_ft_per_s: 4")
+            if one_cos and (sc.amplitude_m_per_s is None or not 0 < sc.amplitude_m_per_s <= 30):
+                raise ConfigError(f"{key}.amplitude: a one_minus_cosine scenario needs an amplitude above 0 and up "
+                                  "to 30 m/s, e.g. amplitude_ft_per_s: 4 (the node's gust.sigma_mps is positive: "
+                                  "down gusts are not done)")
             if not one_cos and sc.amplitude_m_per_s is not None:
                 raise ConfigError(f"{key}.amplitude: only for one_minus_cosine scenarios")
             if stochastic and (sc.sigma_m_per_s is None or not 0 < sc.sigma_m_per_s <= 30):

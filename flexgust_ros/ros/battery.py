@@ -11,12 +11,16 @@ One case, on a DDS domain of its own (:func:`claim_domain`):
 
 1. the simulator node starts paused in lockstep with the scenario's gust, payload and airspeed;
 2. **closed loop**: the controller's command line starts with the node (its start-up overlaps
-   the node's trim and modes); once it publishes commands and subscribes to ``odom`` the node is
+   the node's trim and modes), its ``control_surfaces/command`` remapped to the battery's relay
+   (:data:`RELAY_ARGS`): the driver forwards each command once it has recorded the step it
+   answers, so the lockstep waits for the recorder as well and no sample is lost (a reliable
+   reader that falls more than the writer's 10 samples behind loses some: seen in 120 s runs at a
+   load of 8 on 2 cores); once the controller publishes and subscribes to ``odom`` the node is
    unpaused;
 3. the controller is stopped (SIGINT, exit status 0 expected), the node is reset (t = 0, the same
    turbulence seed, trim) and flies again: **open loop**, no controller process; the driver answers
    every state with an empty command stamped like it (a valid lockstep answer that leaves the trim
-   deflections in place);
+   deflections in place), also once the step is recorded;
 4. each loop flies until ``control_surfaces/state`` reports the scenario's duration, is paused from
    the driver's callback (a few steps of overshoot, cut off by stamp), and ``/diagnostics`` after
    the pause gives the lockstep counters (counted since the node's start: the closed loop's are the
@@ -56,6 +60,10 @@ LOCK_DIR = Path(tempfile.gettempdir()) / 'flexgust_ros_dds_domains'
 #: for its odom subscription to match the simulator's writer (a state sent before that is lost and
 #: costs one lockstep timeout; 0.5 s, the demo's wait, was seen to be too short at a load of 7 on 2 cores)
 LATCH_S = 1.0
+#: appended to the controller's command line: its commands go to the battery's relay, which forwards
+#: each to the simulator once the step it answers is recorded (the node then waits for the recorder
+#: too, so nothing is lost however far the recorder falls behind); any rclpy or rclcpp node takes it
+RELAY_ARGS = ('--ros-args', '-r', f'{ifc.COMMAND.name}:={ifc.BATTERY_RELAY.name}')
 #: [s] SIGINT -> exit of the controller before it is killed (between the loops)
 STOP_TIMEOUT_S = 10.0
 #: [s] SIGINT -> exit of any child at the end of a case before its group is killed (a node inside a
@@ -197,7 +205,9 @@ def fly_scenario(key, sim_params, controller, duration_s, timeout_s, *, cwd=None
         params = {'markers_rate_hz': 0.0, 'diagnostics_rate_hz': 10.0, **sim_params}
         # the controller starts with the simulator (its start-up hides behind the node's trim and
         # modes); nothing steps before the node is unpaused
-        run = Run('case', 'closed-loop', claim.domain, link, params, argv, log_dir, None, own_group=True, cwd=cwd)
+        link.relay(True)  # the controller's commands reach the node through the recorder
+        run = Run('case', 'closed-loop', claim.domain, link, params, argv + list(RELAY_ARGS), log_dir, None,
+                  own_group=True, cwd=cwd)
         _wait(lambda: link.trim is not None and link.stations is not None and link.pause_ready(), deadline,
               run.alive, 'the simulator was not ready')
         say(f'simulator ready ({time.monotonic() - t_start:.1f} s)')
@@ -205,10 +215,10 @@ def fly_scenario(key, sim_params, controller, duration_s, timeout_s, *, cwd=None
         dt_ns = int(round(dt_s * _NS))
         end_ns = int(round(duration_s * _NS))
         out = {'stations': link.stations, 'trim': dict(link.trim), 'dt_s': dt_s, 'domain': claim.domain}
-        # closed loop: the controller connected (a publisher on the command topic, a subscriber on odom)
-        _wait(lambda: link.node.count_publishers(ifc.COMMAND.name) > 0
-              and link.node.count_subscribers(ifc.ODOM.name) > 0, deadline, run.alive,
-              f'the controller did not connect (a publisher on {ifc.COMMAND.name}, a subscriber on {ifc.ODOM.name})')
+        # closed loop: the controller connected (publishing to the relay, a subscriber on odom)
+        _wait(lambda: link.relaying() and link.node.count_subscribers(ifc.ODOM.name) > 0, deadline, run.alive,
+              f'the controller did not connect (a publisher on {ifc.COMMAND.name}, remapped to '
+              f'{ifc.BATTERY_RELAY.name}, and a subscriber on {ifc.ODOM.name})')
         time.sleep(LATCH_S)
         say(f'closed loop ({time.monotonic() - t_start:.1f} s)')
         res = run.fly(duration_s, deadline, say, rms=False)
@@ -221,6 +231,7 @@ def fly_scenario(key, sim_params, controller, duration_s, timeout_s, *, cwd=None
             raise BatteryError(f'the controller exited with status {rc} after SIGINT (expected 0; last line of its '
                                f'log: {run.gla.tail(1).strip()!r})')
         run.gla = None
+        link.relay(False)
         r = link.call(Trigger, ifc.SRV_RESET.path(), Trigger.Request(), max(1.0, deadline - time.monotonic()),
                       run.alive)
         if not r.success:

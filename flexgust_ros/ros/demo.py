@@ -139,6 +139,8 @@ class Link:
         # (docs/ros-interface.md#step-order)
         self.loads, self.gusts, self.stations = [], [], None
         self._answer_pub = self._answer_sub = None
+        self._relay_pub = self._relay_sub = None
+        self._pending = None  # (stamp_ns, JointState) held until its step is recorded
         self._JointState = JointState
         if record:
             from std_msgs.msg import Float64MultiArray
@@ -173,6 +175,7 @@ class Link:
             self.last_wall = (now, t_ns)
             if t_ns >= self.end_ns and self.pause_future is None:
                 self.pause_future = self._pause.call_async(self._SetBool.Request(data=True))
+        self._release()
 
     def _on_loads(self, msg):
         from .conversions import loads_from_msg
@@ -180,11 +183,57 @@ class Link:
         with self.lock:
             if self.end_ns is not None:
                 self.loads.append(loads_from_msg(msg).copy())
+        self._release()
 
     def _on_gust(self, msg):
         with self.lock:
             if self.end_ns is not None:
                 self.gusts.append(np.array(msg.data, dtype=float))
+        self._release()
+
+    def _release(self):
+        """Send the held answer once its step is recorded (state, loads and gust of every step up to
+        its stamp): the simulator waits for it, so a recorder that falls behind loses nothing."""
+        with self.lock:
+            pending = self._pending
+            if pending is None or self._forward_pub is None:
+                return
+            n = len(self.samples)
+            if not (n and self.samples[-1][0] >= pending[0] and len(self.loads) >= n and len(self.gusts) >= n):
+                return
+            self._pending = None
+        self._forward_pub.publish(pending[1])
+
+    @property
+    def _forward_pub(self):
+        return self._answer_pub if self._answer_pub is not None else self._relay_pub
+
+    def _hold(self, msg):
+        with self.lock:
+            self._pending = (msg.header.stamp.sec * _NS + msg.header.stamp.nanosec, msg)
+        self._release()
+
+    def _on_relay(self, msg):
+        """Closed loop of the battery: the controller's answer (remapped to BATTERY_RELAY), forwarded."""
+        self._hold(msg)
+
+    def relay(self, on):
+        """Forward the controller's commands from BATTERY_RELAY to the simulator (``on``), each once
+        the step it answers is recorded; or stop."""
+        if on and self._relay_pub is None:
+            self._relay_pub = self.node.create_publisher(self._JointState, ifc.COMMAND.name, ifc.COMMAND_QOS.profile())
+            self._relay_sub = self.node.create_subscription(self._JointState, ifc.BATTERY_RELAY.name, self._on_relay,
+                                                            ifc.COMMAND_QOS.profile(depth=100))
+        elif not on and self._relay_pub is not None:
+            self.node.destroy_subscription(self._relay_sub)
+            self.node.destroy_publisher(self._relay_pub)
+            self._relay_pub = self._relay_sub = None
+            self._pending = None
+
+    def relaying(self):
+        """The controller publishes to the relay and the relay is connected to the simulator."""
+        return (self._relay_pub is not None and self._relay_pub.get_subscription_count() > 0
+                and self._relay_sub.get_publisher_count() > 0)
 
     def _on_stations(self, msg):
         d0, d1 = msg.layout.dim[0].size, msg.layout.dim[1].size
@@ -196,7 +245,7 @@ class Link:
         (a valid lockstep answer that changes nothing: the trim deflections stay)."""
         cmd = self._JointState()
         cmd.header.stamp = msg.header.stamp
-        self._answer_pub.publish(cmd)
+        self._hold(cmd)
 
     def answering(self):
         """The trim answers are connected both ways to the simulator (odom in, commands out)."""
@@ -217,6 +266,7 @@ class Link:
             self.node.destroy_subscription(self._answer_sub)
             self.node.destroy_publisher(self._answer_pub)
             self._answer_pub = self._answer_sub = None
+            self._pending = None
 
     def _on_trim(self, msg):
         with self.lock:
@@ -238,6 +288,7 @@ class Link:
             self.end_ns = int(end_ns)
             self.samples = []
             self.loads, self.gusts = [], []
+            self._pending = None
             self.first_wall = self.last_wall = None
             self.pause_future = None
 

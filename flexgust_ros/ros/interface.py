@@ -89,7 +89,8 @@ class Endpoint:
     qos : Qos or None
         Topics only.
     direction : str
-        ``'published'`` or ``'subscribed'`` by the simulator (topics), ``'service'``.
+        ``'published'`` or ``'subscribed'`` by the simulator (topics), ``'service'``, or ``'relay'``
+        (:data:`BATTERY_RELAY`, not the simulator's).
     """
 
     name: str
@@ -131,6 +132,11 @@ DIAGNOSTICS = _topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', STAT
 COMMAND = _topic('control_surfaces/command', 'sensor_msgs/msg/JointState', COMMAND_QOS, 'subscribed')
 COMMANDS = _topic('control_surfaces/commands', 'std_msgs/msg/Float64MultiArray', COMMAND_QOS, 'subscribed')
 THRUST = _topic('thrust/command', 'std_msgs/msg/Float64MultiArray', COMMAND_QOS, 'subscribed')
+
+#: where the controller battery remaps a controller's commands to (the battery forwards each one to
+#: COMMAND once it has recorded the step it answers: docs/campaigns.md#controller-battery); not a topic
+#: of the simulator
+BATTERY_RELAY = Endpoint('flexgust_battery/command', 'sensor_msgs/msg/JointState', COMMAND_QOS, 'relay')
 
 #: every topic of the simulator, in the order of docs/ros-interface.md
 TOPICS = (CLOCK, ODOM, LOADS, STATIONS, GUST, SURFACE_STATE, SURFACE_TRIM, MARKERS, DIAGNOSTICS,
