@@ -2,7 +2,12 @@
 loopback give the local run's tables bit for bit; a worker killed in the middle loses nothing;
 Ctrl-C then ``--resume`` gives the uninterrupted tables with nothing computed twice; an
 unreachable scheduler is refused before anything is computed.  The campaign has a weight that
-cannot be trimmed: its cases are recorded with their TrimError, identically everywhere."""
+cannot be trimmed: its cases are recorded with their TrimError, identically everywhere.
+
+The campaign is small (one weight that trims and one that does not, 12 cases) and the separate
+cluster is started once for the module (the bit-for-bit test runs on it, then the kill test kills
+one of its workers): starting worker processes and solving an operating point per worker are
+what these tests cost."""
 
 from __future__ import annotations
 
@@ -14,6 +19,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from collections import Counter
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -30,7 +36,7 @@ CAMPAIGN = """\
 units: us_customary
 name: cluster check
 variants:
-  center_pod_mass_lbm: [250, 270, 290, 20000]   # the last cannot be trimmed: its cases carry the TrimError
+  center_pod_mass_lbm: [250, 20000]   # the last cannot be trimmed: its cases carry the TrimError
 analyses:
   design_loads:
   envelope:
@@ -116,72 +122,92 @@ def campaign_file(tmp_path_factory):
     return p
 
 
+N_CASES = 12  # design loads and envelope: 1 per weight; discrete gusts: 2 gradients x 2 directions per weight
+
+
 @pytest.fixture(scope="module")
 def reference(campaign_file, tmp_path_factory):
-    """The uninterrupted local run (LocalCluster, two workers)."""
+    """The uninterrupted run on a local cluster of this process (one single-threaded worker: no
+    process to start; a case's arithmetic is the same in any worker, one BLAS thread each)."""
+    from dask.distributed import Client, LocalCluster
+
     out = tmp_path_factory.mktemp("reference")
-    summary = runner.run_campaign(load_campaign(campaign_file), out, workers=2)
-    assert summary.failed == {"TrimError": 6} and len(summary.computed) == summary.total == 24
+    with LocalCluster(processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        summary = runner.run_campaign(load_campaign(campaign_file), out, client=client)
+    assert summary.failed == {"TrimError": 6} and len(summary.computed) == summary.total == N_CASES
     return tables(out)
 
 
-@pytest.mark.slow
-def test_separate_scheduler_and_workers_give_the_local_tables_bit_for_bit(campaign_file, reference, tmp_path):
-    with dask_cluster(2) as (address, _):
-        summary = runner.run_campaign(load_campaign(campaign_file), tmp_path, scheduler=address)
-    assert summary.workers == 2 and len(summary.computed) == 24
+@pytest.fixture(scope="module")
+def cluster():
+    """A scheduler and two workers as separate processes, shared by the module's tests (the kill
+    test, which ends one worker, runs last)."""
+    with dask_cluster(2) as running:
+        yield running
+
+
+def test_separate_scheduler_and_workers_give_the_local_tables_bit_for_bit(campaign_file, reference, cluster,
+                                                                          tmp_path):
+    address, _ = cluster
+    summary = runner.run_campaign(load_campaign(campaign_file), tmp_path, scheduler=address)
+    assert summary.workers == 2 and len(summary.computed) == N_CASES
     assert_same_tables(tables(tmp_path), reference)
-    log = pq.read_table(tmp_path / "discrete_gust_cases.parquet").to_pylist()
+    log = [r for name in ("design_loads", "envelope", "discrete_gust")
+           for r in pq.read_table(tmp_path / f"{name}_cases.parquet").to_pylist()]
     assert len({r["worker"] for r in log}) == 2
     # each worker solves a variant's operating point once and reuses it for the variant's other cases
-    solved = [(r["worker"]) for r in log if not r["cached"]]
-    assert len(solved) <= 2 * 4
+    solved = Counter(r["worker"] for r in log if not r["cached"])
+    assert max(solved.values()) <= 2  # two variants
 
 
-@pytest.mark.slow
-def test_a_worker_killed_in_the_middle_loses_no_case(campaign_file, reference, tmp_path):
-    with dask_cluster(2) as (address, workers):
-        killed = []
-
-        def kill_one(outcome):
-            if not killed:
-                victim = workers[0]
-                victim.send_signal(signal.SIGKILL)
-                victim.wait(timeout=20)
-                killed.append(victim.pid)
-
-        summary = runner.run_campaign(load_campaign(campaign_file), tmp_path, scheduler=address, on_result=kill_one)
-    assert killed and len(summary.computed) == 24 and summary.failed == {"TrimError": 6}
-    assert_same_tables(tables(tmp_path), reference)
-    workers_used = {r["worker"].rsplit(":", 1)[1] for name in ("design_loads", "envelope", "discrete_gust")
-                    for r in pq.read_table(tmp_path / f"{name}_cases.parquet").to_pylist()}
-    assert str(killed[0]) in workers_used or len(workers_used) == 1
-
-
-@pytest.mark.slow
-def test_ctrl_c_then_resume_gives_the_same_tables_and_computes_nothing_twice(campaign_file, reference, tmp_path):
+def test_ctrl_c_then_resume_gives_the_same_tables_and_computes_nothing_twice(campaign_file, reference, cluster,
+                                                                            tmp_path):
+    """The command with its own local cluster (one worker process), interrupted once the first case
+    is written; ``--resume`` completes it (on the module's cluster: which cluster runs the rest does
+    not matter)."""
     out = tmp_path / "out"
-    cmd = [str(BIN / "flexgust"), "campaign", str(campaign_file), "--workers", "2", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cmd = [str(BIN / "flexgust"), "campaign", str(campaign_file), "--out", str(out)]
+    proc = subprocess.Popen([*cmd, "--workers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     parts = out / "parts"
     deadline = time.monotonic() + 240
-    while len(list(parts.glob("*/*.parquet"))) < 3:
+    while not list(parts.glob("*/*.parquet")):
         assert proc.poll() is None, proc.communicate()
         assert time.monotonic() < deadline
-        time.sleep(0.2)
+        time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "rerun with --resume" in err
     before = {p: (p.stat().st_ino, p.stat().st_mtime_ns) for p in parts.glob("*/*.parquet")}
-    assert 3 <= len(before) < 24
-    done = subprocess.run([*cmd, "--resume", "--json"], capture_output=True, text=True, timeout=600)
+    assert 1 <= len(before) < N_CASES
+    done = subprocess.run([*cmd, "--scheduler", cluster[0], "--resume", "--json"], capture_output=True, text=True,
+                          timeout=600)
     assert done.returncode == 0, done.stderr
     doc = json.loads(done.stdout)
-    assert doc["skipped_done"] == len(before) and doc["computed"] == 24 - len(before)
+    assert doc["skipped_done"] == len(before) and doc["computed"] == N_CASES - len(before)
     for p, stamp in before.items():  # the cases finished before Ctrl-C were not rewritten
         assert (p.stat().st_ino, p.stat().st_mtime_ns) == stamp
     assert_same_tables(tables(out), reference)
+
+
+def test_a_worker_killed_in_the_middle_loses_no_case(campaign_file, reference, cluster, tmp_path):
+    address, workers = cluster
+    killed = []
+
+    def kill_one(outcome):
+        if not killed:
+            victim = workers[0]
+            victim.send_signal(signal.SIGKILL)
+            victim.wait(timeout=20)
+            killed.append(victim.pid)
+
+    summary = runner.run_campaign(load_campaign(campaign_file), tmp_path, scheduler=address, on_result=kill_one)
+    assert killed and len(summary.computed) == N_CASES and summary.failed == {"TrimError": 6}
+    assert_same_tables(tables(tmp_path), reference)
+    workers_used = {r["worker"].rsplit(":", 1)[1] for name in ("design_loads", "envelope", "discrete_gust")
+                    for r in pq.read_table(tmp_path / f"{name}_cases.parquet").to_pylist()}
+    assert str(killed[0]) in workers_used or len(workers_used) == 1
 
 
 def test_an_unreachable_scheduler_is_one_line_and_status_2_before_anything_runs(campaign_file, tmp_path, capsys,
@@ -205,8 +231,11 @@ def test_placement_spreads_variants_and_slices_a_lone_variant():
 
 
 def test_a_scheduler_without_workers_is_refused_with_one_line(campaign_file, tmp_path, capsys, monkeypatch):
+    from dask.distributed import LocalCluster
+
     monkeypatch.setattr(runner, "WORKER_TIMEOUT_S", 2.0)
-    with dask_cluster(0) as (address, _):
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=None) as empty:
+        address = empty.scheduler_address
         assert main(["campaign", str(campaign_file), "--scheduler", address, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "has no worker" in err[0]
