@@ -37,6 +37,7 @@ setup(
         'rerun-sdk==0.41.0',
         'numba',
         'dask[distributed]',
+        'pyarrow',
     ],
     # Not tests_require: current setuptools ignores it, and `colcon test` then runs 0 tests.
     extras_require={
