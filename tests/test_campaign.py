@@ -317,7 +317,8 @@ def test_an_analysis_without_any_trimmed_variant_still_gives_its_tables_and_repo
         analyses: {design_loads: {}, envelope: {}, discrete_gust: {gradients_ft: [30]},
                    monte_carlo: {seeds: [1], duration_s: 10}}
         """, tmp_path)
-    with LocalCluster(processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster, \
+    with LocalCluster(processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None,
+                      scheduler_kwargs={"dashboard_address": ":0"}) as cluster, \
             Client(cluster) as client:
         summary = run_campaign(c, tmp_path / "out", client=client)
     assert summary.failed == {"TrimError": 8}
@@ -398,10 +399,10 @@ def test_numerics_import_neither_the_campaign_nor_dask():
                     assert "campaign" not in n and not n.startswith(("dask", "distributed")), (path, n)
 
 
-@pytest.mark.slow
-def test_monte_carlo_level_crossings_agree_with_rice_within_their_sampling_error():
-    """16 seeds x 20 min of non-uniform turbulence (config/campaigns/monte_carlo.yaml) on the linear
-    plant.  The tip vertical velocity's mean counts agree with Rice's N(y) within 3 standard errors
+def test_monte_carlo_level_crossings_agree_with_rice_within_their_sampling_error(baseline, tmp_path):
+    """16 seeds x 20 min of non-uniform turbulence (config/campaigns/monte_carlo.yaml, its 250 lb
+    the aircraft file's own, so that the baseline's operating point serves) on the linear
+    plant (not marked slow although it takes 15-40 s: it is the only check of the Rice comparison).  The tip vertical velocity's mean counts agree with Rice's N(y) within 3 standard errors
     (seed-to-seed scatter / sqrt(16)) at every level.  The midspan loads carry known systematic
     differences on top (measured: M2's time-domain RMS 5 % above the prediction, its zero-level
     count 11 % below; F3's counts 2-4 % below, the crossings a 0.01 s sequence misses of a signal
@@ -409,9 +410,11 @@ def test_monte_carlo_level_crossings_agree_with_rice_within_their_sampling_error
     from flexgust_ros.campaign.summaries import monte_carlo_rice
     from flexgust_ros.campaign.store import ResultStore
 
-    c = spec.load_campaign(ROOT / "config" / "campaigns" / "monte_carlo.yaml")
+    text = (ROOT / "config" / "campaigns" / "monte_carlo.yaml").read_text()
+    assert "  center_pod_mass_lbm: [250]\n" in text
+    (tmp_path / "mc.yaml").write_text(text.replace("  center_pod_mass_lbm: [250]\n", ""))
+    c = spec.load_campaign(tmp_path / "mc.yaml")
     cases = spec.expand(c)
-    worker.clear_cache()
     outcomes = [worker.run_case(k) for k in cases["monte_carlo"]]
     assert all(o["status"] == "ok" for o in outcomes)
     import tempfile

@@ -132,7 +132,8 @@ def reference(campaign_file, tmp_path_factory):
     from dask.distributed import Client, LocalCluster
 
     out = tmp_path_factory.mktemp("reference")
-    with LocalCluster(processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster, \
+    with LocalCluster(processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None,
+                      scheduler_kwargs={"dashboard_address": ":0"}) as cluster, \
             Client(cluster) as client:
         summary = runner.run_campaign(load_campaign(campaign_file), out, client=client)
     assert summary.failed == {"TrimError": 6} and len(summary.computed) == summary.total == N_CASES
@@ -234,7 +235,8 @@ def test_a_scheduler_without_workers_is_refused_with_one_line(campaign_file, tmp
     from dask.distributed import LocalCluster
 
     monkeypatch.setattr(runner, "WORKER_TIMEOUT_S", 2.0)
-    with LocalCluster(n_workers=0, processes=False, dashboard_address=None) as empty:
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=None,
+                      scheduler_kwargs={"dashboard_address": ":0"}) as empty:
         address = empty.scheduler_address
         assert main(["campaign", str(campaign_file), "--scheduler", address, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -104,8 +104,10 @@ def connect(workers=None, scheduler=None):
     # process cancels their work and closes them itself
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if _main_thread() else None
     try:
+        # no dashboard; the scheduler's HTTP server (health routes) on a free port: on its default
+        # 8787, taken by any other cluster on the machine, distributed warns on stderr
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
-                               silence_logs=logging.ERROR,
+                               scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=logging.ERROR,
                                env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"})
         client = Client(cluster)
     finally:
