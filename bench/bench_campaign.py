@@ -76,6 +76,7 @@ def timed_run(campaign, workers):
         client.run(_warm)
         with tempfile.TemporaryDirectory() as out:
             summary = run_campaign(campaign, out, client=client)
+        summary.load_at_end = load()  # the 1/5/15-min load when this run's last case finished
     finally:
         client.close()
         cluster.close()
@@ -94,6 +95,7 @@ def bench_scaling(n_cases, small):
         "case_mean_s": work1 / s1.total,
         "overhead_per_case_s": (w1 - work1) / s1.total,
         "failed": {**s1.failed, **s2.failed},
+        "load_after_1_worker": s1.load_at_end, "load_after_2_workers": s2.load_at_end,
     }
 
 
