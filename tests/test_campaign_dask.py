@@ -169,7 +169,10 @@ def test_ctrl_c_then_resume_gives_the_same_tables_and_computes_nothing_twice(cam
     not matter)."""
     out = tmp_path / "out"
     cmd = [str(BIN / "flexgust"), "campaign", str(campaign_file), "--out", str(out)]
-    proc = subprocess.Popen([*cmd, "--workers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # Ctrl-C's default action in the command even when this run inherited SIGINT ignored (a shell
+    # starts background jobs so, and Python then installs no KeyboardInterrupt handler)
+    proc = subprocess.Popen([*cmd, "--workers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     parts = out / "parts"
     deadline = time.monotonic() + 240
     while not list(parts.glob("*/*.parquet")):
