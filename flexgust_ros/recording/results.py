@@ -13,39 +13,41 @@ self-delimited message per record batch, and is only ever appended to.  Whatever
 that stops at the first incomplete message finds every complete batch (:func:`iter_records` does).
 Parquet, by contrast, writes its schema and row-group index in a footer at close: a killed writer
 leaves a file no Parquet reader opens.  HDF5 extends a dataset by rewriting its metadata (B-tree,
-dataspace) in place, so it is consistent only after each flush, and not during one; it would also be
-a new dependency.  ``docs/cli.md`` has the measured speeds and kill tests.
+dataspace) in place, so it is consistent only after each flush, and not during one (some of our
+SIGKILLed HDF5 files did not open); it would also be a new dependency.  The measured speeds and kill
+tests are in ``docs/cli.md`` (result files) and ``bench/bench_results.py``.
 
 Layout
 ------
 One float64 column per scalar, named after the :class:`~flexgust_ros.simulation.OutputLayout`
 labels (:func:`result_columns`), each with its SI unit and group in the field metadata:
 
-=============  ==========================  ==========================================================
-group          columns                     meaning
-=============  ==========================  ==========================================================
-``time``       ``t``                       [s] t_k = k dt, the start of the step (the row's time)
-``loads``      ``M1@1l`` ... ``F3@31r``    M1 M2 M3 [N m], F3 [N] at every node side (node 1-based from
-                                           the left tip, side l/r), trim + perturbation
-``rigid``      ``u v w p q r g_x g_y g_z``  reference node, body FLU: velocities [m/s], rates [rad/s],
-                                           gravity direction [-]
-``vz``         ``vz@1`` ... ``vz@31``      [m/s] inertial vertical velocity (up) of every node
-``geometry``   ``dz@31``, ``alpha`` ...    tip deflection and twist, outer-panel dihedral, angle of attack
-``gust``       ``gust@1`` ... ``gust@30``  [m/s] gust normal to each strip (1-based from the left tip),
-                                           held over the step
-``controls``   the surface names           [rad] applied flap deflections
-``attitude``   ``roll pitch heading``      [rad] of the reference node (pitch nose up)
-``position``   ``x y z``                   [m] reference node, flight frame (x along the trim heading,
-                                           y left, z up)
-=============  ==========================  ==========================================================
+=============  ===========================  =========================================================
+group          columns                      meaning
+=============  ===========================  =========================================================
+``time``       ``t``                        [s] t_k = k dt, the start of the step (the row's time)
+``loads``      ``M1@1r`` ... ``F3@31l``     M1 M2 M3 [N m], F3 [N] at every node side (node 1-based
+                                            from the left tip, side l/r), trim + perturbation
+``rigid``      ``u v w p q r g_x g_y g_z``  reference node, body FLU: velocities [m/s], rates
+                                            [rad/s], gravity direction [-]
+``vz``         ``vz@1`` ... ``vz@31``       [m/s] inertial vertical velocity (up) of every node
+``geometry``   ``dz@31``, ``alpha`` ...     tip deflection and twist, outer-panel dihedral, angle of
+                                            attack (m, rad)
+``gust``       ``gust@1`` ... ``gust@30``   [m/s] gust normal to each strip (1-based from the left
+                                            tip), held over the step
+``controls``   the surface names            [rad] applied flap deflections
+``attitude``   ``roll pitch heading``       [rad] of the reference node (pitch nose up)
+``position``   ``x y z``                    [m] reference node, flight frame (x along the trim
+                                            heading, y left, z up)
+=============  ===========================  =========================================================
 
 Schema metadata (UTF-8 JSON unless noted): ``flexgust.format`` (text, :data:`FORMAT`),
 ``flexgust.description`` (what a :class:`~flexgust_ros.simulation.SimulationRecord` needs besides
 the histories: the layout's names and stations, strip positions, the trim values, surface names, dt,
 plant, aircraft), ``flexgust.settings`` (the run's settings, SI units in the key names),
-``flexgust.seed`` (text), ``flexgust.versions`` (flexgust_ros, numpy, scipy, pyarrow, python, and
+``flexgust.seed``, ``flexgust.versions`` (flexgust_ros, numpy, scipy, pyarrow, python, and
 numba when the plant is nonlinear), ``flexgust.metadata`` (the caller's extra keys) and
-``flexgust.readme`` (this table as text).  :meth:`ResultsWriter.close` appends an empty batch whose
+``flexgust.readme`` (a summary of this layout, as text).  :meth:`ResultsWriter.close` appends an empty batch whose
 custom metadata ``flexgust.end`` says how the run ended (:class:`ResultsStatus`); a file without it
 was not closed (its writer was killed, or is still writing).
 
