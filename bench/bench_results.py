@@ -32,7 +32,6 @@ import contextlib
 import io
 import json
 import os
-import platform
 import random
 import signal
 import statistics
@@ -47,7 +46,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 
+import _report  # noqa: E402
 from flexgust_ros import cli  # noqa: E402
 from flexgust_ros.blas import blas_threads  # noqa: E402
 from flexgust_ros.config import load_aircraft  # noqa: E402
@@ -66,8 +67,7 @@ OUT = ROOT / "bench" / "results_results.json"
 CLI = [sys.executable, "-m", "flexgust_ros.cli"]
 
 
-def load():
-    return os.getloadavg()[0]
+load = _report.load
 
 
 def _groups(rec):
@@ -333,9 +333,7 @@ def bench_memory(tmp, dt_s, per_step, hours=8):
 
 
 def main():
-    results = {"benchmark": "bench/bench_results.py" + (" --quick" if QUICK else ""), "machine": platform.machine(),
-               "cpus": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
-               "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "load_average_1min_start": load(),
+    results = {**_report.header("bench/bench_results.py" + (" --quick" if QUICK else "")),
                "case": {"aircraft": "Patil-Taylor 2006, 250 lb centre pod", "plant": "linear", "gust": "non_uniform",
                         "dt_s": DT_S, "simulated_s": 3600.0}, "targets": TARGETS}
     t_all = time.perf_counter()
@@ -371,9 +369,7 @@ def main():
             m["growth_beyond_rms_series_mb"] <= TARGETS["memory_growth_beyond_rms_series_1h_to_8h_mb"]
             for m in mem.values()),
         "arrow_files_readable_after_kill": k["arrow_ipc_stream"]["readable"] == k["arrow_ipc_stream"]["killed"]}
-    OUT.write_text(json.dumps(results, indent=1) + "\n")
-    print(f"wrote {OUT.relative_to(ROOT)} in {results['total_s']:.0f} s; load average "
-          f"{results['load_average_1min_start']:.1f} -> {results['load_average_1min_end']:.1f}")
+    _report.write(OUT, results, ROOT)
     return 0
 
 

@@ -38,7 +38,6 @@ Writes ``bench/results_simulation.json``.  Run: ``.venv/bin/python bench/bench_s
 import contextlib
 import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -51,10 +50,12 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT / "tests"))  # modal_reference: the batch run of a whole input array
 
 from scipy.signal import dlsim  # noqa: E402
 
+import _report  # noqa: E402
 from flexgust_ros.analysis.linearize import linearize  # noqa: E402
 from flexgust_ros.analysis.modes import modal_analysis  # noqa: E402
 from flexgust_ros.analysis.trim import solve_trim  # noqa: E402
@@ -78,8 +79,7 @@ TARGETS = {"batch_real_time_factor": 1000.0, "speedup_vs_dlsim": 10.0, "per_step
 OUT = ROOT / "bench" / "results_simulation.json"
 
 
-def load():
-    return os.getloadavg()[0]
+load = _report.load
 
 
 def timed(fn, repeats):
@@ -346,9 +346,7 @@ def main():
         return long_rerun_memory(int(sys.argv[sys.argv.index("--rerun-memory-hours") + 1]))
     if "--reset" in sys.argv:
         return reset_only()
-    results = {"benchmark": "bench/bench_simulation.py", "machine": platform.machine(), "cpus": os.cpu_count(),
-               "python": platform.python_version(), "numpy": np.__version__,
-               "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "load_average_1min_start": load(),
+    results = {**_report.header("bench/bench_simulation.py"),
                "case": {"aircraft": "Patil-Taylor 2006, 250 lb centre pod", "gust": "non_uniform",
                         "sigma_ft_per_s": 1.0, "length_scale_ft": 2500.0, "dt_s": DT_S}, "targets": TARGETS}
     t_all = time.perf_counter()
@@ -403,9 +401,7 @@ def main():
         "peak_rss_gb": mem.get("peak_rss_gb", float("inf")) < TARGETS["peak_rss_gb"],
         "reset_to_kernel_design_ratio": rs["ratio_reset_to_design"] <= TARGETS["reset_to_kernel_design_ratio"],
     }
-    OUT.write_text(json.dumps(results, indent=1) + "\n")
-    print(f"wrote {OUT.relative_to(ROOT)} in {results['total_s']:.0f} s; load average "
-          f"{results['load_average_1min_start']:.1f} -> {results['load_average_1min_end']:.1f}")
+    _report.write(OUT, results, ROOT)
     return 0
 
 
