@@ -24,10 +24,11 @@ the constants below, chosen before the runs.
 * the phugoid at a 350 lb centre pod (unstable): growth of a small eigenvector disturbance in both
   plants against the eigenvalue.
 
-The linear plant refuses an unstable trim (``UnstableTrimError``), so the 350 lb linear response is
-stepped here from the linear plant's own modal system (:func:`linear_free_response`: the same
-:func:`~flexgust_ros.simulation.gust_system.build_gust_system` and exact discretisation, without
-the refusal).  Run time: a few minutes on a loaded 2-CPU machine (the nonlinear plant runs about
+The linear plant's interface starts from trim only (it takes no initial state), so the 350 lb
+linear response is stepped here from the linear plant's own modal system
+(:func:`linear_free_response`: the same
+:func:`~flexgust_ros.simulation.gust_system.build_gust_system` and exact discretisation, started
+from the disturbance).  Run time: a few minutes on a loaded 2-CPU machine (the nonlinear plant runs about
 0.4-1 ms a step); the section reports its own.
 """
 
@@ -785,8 +786,9 @@ def nonlinear_section(lines: list, data: dict, figures_dir: Path, log=print) -> 
           f"from trim plus the real part of the phugoid eigenvector, scaled to {1e3 * PHUGOID_DISTURBANCE_MPS:g} mm/s of "
           f"airspeed at the reference node, and run {PHUGOID_RECORD_S:g} s without gust or command; the forward speed "
           f"u(t) is fitted over t ≥ {PHUGOID_FIT_FROM_S:g} s with e^(σt)(a cos ωt + b sin ωt) + c by least squares. The "
-          "linear plant refuses an unstable trim, so its side is the linear plant's modal system stepped without "
-          "that refusal (tools/validation_nonlinear.py, `linear_free_response`).", ""]
+          "linear plant's interface starts from trim only (it takes no initial state), so its side is the linear "
+          "plant's modal system stepped from that disturbance (tools/validation_nonlinear.py, "
+          "`linear_free_response`).", ""]
     rows = [[plant, f"{p[plant]['growth_per_s']:+.5f}", f"{100 * p[plant]['growth_error_relative']:+.2f} %",
              f"{p[plant]['frequency_radps']:.5f}", f"{100 * p[plant]['frequency_error_relative']:+.3f} %",
              f"{p[plant]['fit_residual_rms_relative']:.1e}",
