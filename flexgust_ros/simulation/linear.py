@@ -25,7 +25,7 @@ only compete with it, so :class:`flexgust_ros.blas.blas_threads` (1) around a ru
 
 from __future__ import annotations
 
-import dataclasses
+import math
 from functools import partial
 
 import numpy as np
@@ -33,12 +33,13 @@ import numpy as np
 from ..analysis import propagation
 from ..analysis.frequency import DEFAULT_PROJECTION, GustProjection
 from ..analysis.operating_point import OperatingPoint
-from ..errors import InputError
+from ..analysis.trim import MAX_ANGLE_OF_ATTACK_RAD
+from ..errors import InputError, OutOfRangeError
 from .description import describe
+from .geometry import linear_alpha
 from .gust_system import SIMULATION_CUTOFF_RADPS, build_gust_system, distinct_load_rows
-from .inputs import Actuators, GustSource, frozen
-from .interface import LOAD_QUANTITIES, RMS_OUTPUTS, PlantKind, Simulator, check_shape_stride, check_steps
-from .kinematics import FlightPath
+from .interface import LOAD_QUANTITIES, RMS_OUTPUTS, PlantKind, check_shape_stride, check_steps
+from .plant import Plant
 from .record import SimulationRecord
 from .settings import TurbulenceSettings, check_step
 from .snapshot import Snapshot, SnapshotOutputs
@@ -116,7 +117,7 @@ class _OutputMaps(SnapshotOutputs):
         return out
 
 
-class LinearPlant(Simulator):
+class LinearPlant(Plant):
     """The flying wing in a gust encounter, linearized about trim: the :class:`~.interface.Simulator`
     of the linear modal model.
 
@@ -137,8 +138,11 @@ class LinearPlant(Simulator):
     Setting up takes about a second (shape map, discretisation, the turbulence kernel design);
     :meth:`reset` (optionally with a new seed) reuses the turbulence kernels (a new noise stream
     only), so it costs milliseconds; :meth:`set_turbulence` redesigns them only when the model,
-    sigma or L change.  An unstable trim is refused (UnstableTrimError): a gust encounter about it
-    is not a stationary process the frequency domain could be compared with.
+    sigma or L change.  Unstable trims run (their modes grow as exp(Re lambda t)); only
+    :meth:`predicted_statistics` refuses them (UnstableTrimError).  A perturbation that takes the
+    angle of attack at the reference node beyond +-:data:`~flexgust_ros.analysis.trim.MAX_ANGLE_OF_ATTACK_RAD`
+    (attached flow) stops the run with :class:`~flexgust_ros.errors.OutOfRangeError`: a linear model
+    is meaningless far before; :meth:`reset` to go on.
     """
 
     def __init__(self, operating_point: OperatingPoint, *, dt_s=0.01, turbulence=TurbulenceSettings(),
@@ -151,18 +155,12 @@ class LinearPlant(Simulator):
         self.operating_point = op = operating_point
         self.cutoff_radps = float(cutoff_radps)
         self.projection = GustProjection(projection)
-        from ..analysis.frequency import require_stable
-
-        require_stable(op.modes)
         self.gust_system = build_gust_system(op.lin, op.modes, cutoff_radps=self.cutoff_radps,
                                              projection=self.projection)
         self.discrete = propagation.discretize(self.gust_system.system, self.dt_s)
         self.description = d = describe(op, PlantKind.LINEAR, self.dt_s, self.gust_system.layout)
         tr = d.trim
-        self._actuators = Actuators(d.surface_names, tr.controls_rad, d.deflection_limit_rad,
-                                    d.rate_limit_rad_per_s, self.dt_s)
-        self._gust = GustSource(turbulence, d.strip_y_m, self.dt_s, op.aircraft.flight.airspeed_m_per_s)
-        self._path = FlightPath(self.dt_s)
+        self._set_up_inputs(turbulence)
         lay = d.outputs
         osl = self.gust_system.output_slices
         self._osl = osl
@@ -181,68 +179,17 @@ class LinearPlant(Simulator):
                                  np.ascontiguousarray(CD[osl["geometry"]]), tr.geometry,
                                  np.ascontiguousarray(CD[osl["shape"]]), tr.shape_m)
         self._slices = self.gust_system.input_slices
+        self._u = np.zeros(self.discrete.n_inputs)
         self.reset()
 
     # ------------------------------------------------------------------ state
-    def reset(self, seed=None):
-        if seed is not None:
-            self._gust.reset(dataclasses.replace(self._gust.settings, seed=seed))
-        else:
-            self._gust.reset()
-        self._reset_state()
-
     def _reset_state(self):
         self.stepper = propagation.Stepper(self.discrete, outputs=self._rigid_rows)
-        self._k = 0
-        self._actuators.reset()
-        self._path.reset()
         self._u = np.zeros(self.discrete.n_inputs)
         self._y_rigid = np.empty(self._rigid_rows.size)
-        self.thrust_n = self.description.trim.thrust_n
 
-    @property
-    def turbulence_settings(self):
-        return self._gust.settings
-
-    def set_turbulence(self, turbulence: TurbulenceSettings):
-        """Replace the gust settings and :meth:`reset`; the turbulence kernels are redesigned only if
-        the model, sigma or the length scale changed (a new seed reuses them)."""
-        self._gust.reset(turbulence)
-        self._reset_state()
-
-    @property
-    def stream(self):
-        """The turbulence stream of the run (:mod:`flexgust_ros.analysis.turbulence`)."""
-        return self._gust.stream
-
-    @property
-    def k(self):
-        return self._k
-
-    @property
-    def thrust_n(self):
-        return self._thrust_view
-
-    @thrust_n.setter
-    def thrust_n(self, value):
-        d = self.description
-        t = np.array(value, dtype=float)
-        if t.shape != (len(d.motor_names),) or not np.all(np.isfinite(t)):
-            raise InputError(f"thrust {t.tolist()} N: expected {len(d.motor_names)} finite values, one per motor "
-                             f"{', '.join(d.motor_names)}")
-        self._thrust_view = frozen(t)
-        self._u[self._slices["thrust"]] = t - d.trim.thrust_n
-
-    @property
-    def command_rad(self):
-        return self._actuators.command_rad
-
-    @property
-    def controls_rad(self):
-        return self._actuators.applied
-
-    def command(self, deflection_rad):
-        self._actuators.command(deflection_rad)
+    def _thrust_changed(self, thrust_n):
+        self._u[self._slices["thrust"]] = thrust_n - self.description.trim.thrust_n
 
     def step(self):
         """Advance one step with the current command; returns the snapshot at the start of the step.
@@ -259,11 +206,22 @@ class LinearPlant(Simulator):
         zu = np.concatenate((self.stepper.state, u))
         y = self.stepper.step(u, out=self._y_rigid)
         rigid = self.description.trim.rigid + y
+        alpha = linear_alpha(rigid, self.description.trim.rigid)
+        if not -MAX_ANGLE_OF_ATTACK_RAD <= alpha <= MAX_ANGLE_OF_ATTACK_RAD:
+            raise self._out_of_range(self._k, alpha)
         attitude, position = self._path.step(rigid)
         snap = Snapshot(self._k * self.dt_s, rigid=rigid, attitude_rad=attitude, position_m=position, gust_mps=gust,
                         controls_rad=act.applied, thrust_n=self._thrust_view, state=zu, outputs=self._maps)
         self._k += 1
         return snap
+
+    def _out_of_range(self, k, alpha):
+        t = k * self.dt_s
+        return OutOfRangeError(
+            f"t = {t:.4g} s: the angle of attack at the reference node (linearized) reaches {math.degrees(alpha):.1f} deg, beyond "
+            f"the {math.degrees(MAX_ANGLE_OF_ATTACK_RAD):.0f} deg of attached flow (and far beyond the small "
+            f"perturbations a linear model stands for); the run stops at t = {t - self.dt_s:.4g} s, reset to go on",
+            t - self.dt_s, "angle_of_attack_rad", "reference node", alpha, MAX_ANGLE_OF_ATTACK_RAD)
 
     def shape_m(self):
         z = self.stepper.state
@@ -362,19 +320,39 @@ class LinearPlant(Simulator):
             flat += self._trim_loads_flat
             np.add(trim.vz_mps, y[:, n_l:n_l + n_vz], out=vz)
             np.add(trim.geometry, y[:, n_l + n_vz:n_lvg], out=geo)
+            alpha = geo[:, -1]  # the linearized angle of attack at the reference node (geometry 'alpha')
+            bad = np.flatnonzero(np.abs(alpha) > MAX_ANGLE_OF_ATTACK_RAD)
+            if bad.size and not stop:  # the chunk ends at the last step inside the range; the run stops
+                cut = int(bad[0])
+                exc = self._out_of_range(k0 + cut, alpha[cut])
+                exc.rows_kept, exc.chunk_start = a + cut, a
+                stop.append(exc)
+                t, loads, r, att, pos, g, ctrl, vz, geo = (v[:cut] for v in (t, loads, r, att, pos, g, ctrl, vz, geo))
             if shape_stride:
-                idx = np.arange((-k0) % shape_stride, n, shape_stride)
+                idx = np.arange((-k0) % shape_stride, t.shape[0], shape_stride)
                 shapes = trim.shape_m + y[idx, n_lvg:].reshape(idx.size, -1, 3)
                 if keep:
                     lo = np.searchsorted(shape_rows, a)
                     full["shape"][lo:lo + idx.size] = shapes
             else:
                 idx, shapes = None, None
-            return (t, loads, r, att, pos, g, ctrl, vz, geo, shapes, idx) if on_chunk is not None else None
+            return a, ((t, loads, r, att, pos, g, ctrl, vz, geo, shapes, idx) if on_chunk is not None else None)
 
-        for pieces in self._chunks(n_steps, rows, post, progress=progress):
+        stop = []  # the OutOfRangeError of the chunk that left the range
+        for a, pieces in self._chunks(n_steps, rows, post, progress=progress):
             if on_chunk is not None:
                 on_chunk(self._record(*pieces))
+            if stop and a >= stop[0].chunk_start:  # (the worker may have flagged a later chunk already)
+                break  # closes the pipeline (the state is stale: reset to go on)
+        if stop:
+            exc, m = stop[0], stop[0].rows_kept
+            exc.record = None  # the record up to the last step inside the range goes with the error
+            if keep and m:
+                sr = shape_rows[shape_rows < m] if shape_rows is not None else None
+                exc.record = self._record(full["t"][:m], full["loads"][:m], full["rigid"][:m], full["att"][:m],
+                                          full["pos"][:m], full["gust"][:m], full["ctrl"][:m], full["vz"][:m],
+                                          full["geo"][:m], full["shape"][:sr.size] if sr is not None else None, sr)
+            raise exc
         if not keep:
             return None
         return self._record(full["t"], full["loads"], full["rigid"], full["att"], full["pos"], full["gust"],
@@ -424,16 +402,4 @@ class LinearPlant(Simulator):
                                            check_grid=check_grid)
 
     def settings(self):
-        s = self.turbulence_settings
-        d = dataclasses.asdict(s)
-        d["model"] = s.model.value
-        d["seed"] = int(s.seed)
-        d["dt_s"] = self.dt_s
-        a = self.operating_point.aircraft
-        d["center_pod_kg"] = a.center_pod_mass_kg
-        d["airspeed_m_per_s"] = a.flight.airspeed_m_per_s
-        d["cutoff_radps"] = self.cutoff_radps
-        d["projection"] = self.projection.value
-        d["midspan_node"] = self.description.midspan_node
-        d["plant"] = self.description.plant.value
-        return d
+        return {**super().settings(), "cutoff_radps": self.cutoff_radps}
