@@ -1,7 +1,8 @@
 """The plain-Python parts of the simulator node, without ROS: command validation and storage, the
 warning throttle, the lockstep protocol, the /diagnostics status, the compute_rms statistics and the
-window statistics, the record of a failed step (flexgust_ros.ros.commands, .lockstep, .diagnostics,
-.rms, .timing, .session, and the simulation package's BatchRms).  None of these modules imports rclpy or a message package
+window statistics, the record of a failed step, the controller's pairing of messages by stamp
+(flexgust_ros.ros.commands, .lockstep, .diagnostics, .rms, .timing, .session, .pairing, and the
+simulation package's BatchRms).  None of these modules imports rclpy or a message package
 (tests/test_import_boundaries.py checks it in a fresh interpreter)."""
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from flexgust_ros.ros.commands import (CommandInput, CommandRejected, CommandSta
 from flexgust_ros.errors import FlexgustError, OutOfRangeError
 from flexgust_ros.ros.diagnostics import ERROR, OK, WARN, Problems, level_and_message, state_text
 from flexgust_ros.ros.lockstep import IGNORED, KEPT, LOST, MISMATCH, RELEASE, SETTLE_S, STEP, Lockstep
+from flexgust_ros.ros.pairing import StampPairing
 from flexgust_ros.ros.session import StepFailure
 from flexgust_ros.ros.timing import WindowStats
 from flexgust_ros.simulation import BatchRms
@@ -341,3 +343,77 @@ def test_compute_rms_document_puts_the_time_domain_rms_beside_the_prediction():
         assert e['ratio_standard_error'] > 0
     ok, doc = rms_document({'steps': 100}, (False, ValueError('no prediction')), td, stable)
     assert not ok and doc == {'steps': 100, 'error': 'no prediction'}
+
+
+# ---------------------------------------------------------------------------------------------
+# the controller's pairing of odom and wing/loads by stamp
+# ---------------------------------------------------------------------------------------------
+
+def test_pairing_hands_out_each_step_once_whichever_topic_comes_first():
+    p = StampPairing(('odom', 'loads'))
+    assert p.add('loads', 0, 'L0') is None
+    pair = p.add('odom', 0)
+    assert (pair.t_ns, pair.values, pair.restarted) == (0, {'odom': None, 'loads': 'L0'}, False)
+    assert p.add('odom', 10) is None  # odom of step 1 first (one run in four from another process)
+    pair = p.add('loads', 10, 'L1')
+    assert (pair.t_ns, pair.values['loads']) == (10, 'L1')
+    assert p.add('odom', 10) is None and p.duplicates['odom'] == 1  # a repeat: not answered twice
+    assert (p.paired, p.n_unpaired) == (2, 0)
+
+
+def test_pairing_never_uses_a_stale_partner_and_counts_what_it_drops():
+    """A lost wing/loads leaves its odom unanswered (counted), and the next step pairs with its own
+    loads, not with the previous ones."""
+    p = StampPairing(('odom', 'loads'))
+    assert p.add('loads', 0, 'L0') is None and p.add('odom', 0).values['loads'] == 'L0'
+    assert p.add('odom', 10) is None  # its loads are lost
+    assert p.add('loads', 20, 'L2') is None
+    pair = p.add('odom', 20)
+    assert pair.t_ns == 20 and pair.values['loads'] == 'L2'
+    assert p.unpaired == {'odom': 1, 'loads': 0} and p.text() == 'paired 2, unpaired odom 1 loads 0'
+    # loads without their odom: dropped at the next pair
+    assert p.add('loads', 30, 'L3') is None and p.add('loads', 40, 'L4') is None
+    assert p.add('odom', 40).values['loads'] == 'L4' and p.unpaired['loads'] == 1
+    # a stream that runs ahead holds at most `keep` messages
+    q = StampPairing(('odom', 'loads'), keep=3)
+    for k in range(5):
+        assert q.add('loads', k, k) is None
+    assert q.unpaired['loads'] == 2 and q.add('odom', 1) is None and q.add('odom', 4).values['loads'] == 4
+
+
+def test_pairing_across_a_reset_pairs_only_messages_of_the_same_run():
+    """After a reset (time back to 0), a message of the old run never pairs with one of the new
+    run, whichever topic sees the reset first; the first pair of the new run says so."""
+    p = StampPairing(('odom', 'loads'))
+    for k in range(3):
+        p.add('loads', 10 * k, f'old{k}')
+        assert p.add('odom', 10 * k).values['loads'] == f'old{k}'
+    assert p.add('loads', 30, 'old3') is None  # published before the pause; its odom is lost
+    assert p.add('loads', 0, 'new0') is None  # the new run's loads see the reset first
+    assert p.add('loads', 10, 'new1') is None
+    pair = p.add('odom', 0)
+    assert (pair.t_ns, pair.values['loads'], pair.restarted) == (0, 'new0', True)
+    assert p.add('odom', 10).values['loads'] == 'new1'
+    assert p.unpaired == {'odom': 0, 'loads': 1}  # old3
+    # the old run's odom of 20 (its loads lost) must not pair with the new run's loads of 20
+    p = StampPairing(('odom', 'loads'))
+    for k in range(2):
+        p.add('odom', 10 * k)
+        p.add('loads', 10 * k, f'old{k}')
+    assert p.add('odom', 20) is None
+    for k in range(3):
+        assert p.add('loads', 10 * k, f'new{k}') is None
+    pair = p.add('odom', 0)
+    assert (pair.values['loads'], pair.restarted) == ('new0', True)
+    assert [p.add('odom', t).values['loads'] for t in (10, 20)] == ['new1', 'new2']
+    assert p.unpaired == {'odom': 1, 'loads': 0}
+    # a late message of the old run still pairs within its run, after the other topic saw the reset
+    p = StampPairing(('odom', 'loads'))
+    p.add('loads', 0, 'old0')
+    p.add('odom', 0)
+    assert p.add('odom', 10) is None and p.add('odom', 0) is None  # the reset seen on odom first
+    assert p.add('loads', 10, 'old1').values['loads'] == 'old1'
+    pair = p.add('loads', 0, 'new0')
+    assert (pair.values['loads'], pair.restarted) == ('new0', True)
+    with pytest.raises(ValueError):
+        StampPairing(('odom',))

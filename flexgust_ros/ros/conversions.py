@@ -21,23 +21,33 @@ sense).  In FLU a nose-up rotation is a negative rotation about +y, so the quate
 ``q = q_z(heading) * q_y(-pitch) * q_x(roll)``; a ROS user converting it back with the usual ZYX
 (yaw, pitch, roll) convention gets ``pitch_ros = -pitch``.
 
-Array layouts (``std_msgs/Float64MultiArray``, row-major, ``data_offset = 0``)
--------------------------------------------------------------------------------
+Point clouds (``sensor_msgs/PointCloud2``, one row, little-endian, dense)
+-------------------------------------------------------------------------
+The per-step spanwise values are point clouds, so that they carry the step's stamp in their header
+(the same stamp as ``odom`` and ``/clock`` of that step) and RViz and Foxglove draw them.  Each
+layout is defined once, here, from the simulator's labels (:data:`LOAD_FIELDS`, :data:`GUST_FIELDS`):
+
 ``wing/loads``
-    ``dim[0] = ("station", n_sides, 4 n_sides)``, ``dim[1] = ("M1,M2,M3,F3", 4, 4)``;
-    ``data[4 i + q]`` is quantity ``q`` (M1 twisting moment, M2 flatwise bending moment, M3
-    chordwise bending moment [N m], F3 flatwise shear [N]; trim plus perturbation, in the local beam
-    frame) at load station ``i`` (see ``wing/stations``).
-``wing/stations``
-    ``dim[0] = ("station", n_sides, 4 n_sides)``, ``dim[1] = ("node,side,beam_station_m,y_m", 4, 4)``;
-    per load station: the node number (1-based from the left tip), the node side (-1 = the element
-    on the node's left, "l"; +1 = on its right, "r"), the beam station measured along the beam from
-    the left tip [m], and the projected spanwise coordinate y of the node in the trim shape [m]
-    (flight frame, positive to the left).  The station label of row ``i`` is ``"M2@16r"`` style:
-    node 16, right side.
+    One point per load station (node side, from the left tip; the simulator's ``"M2@16r"`` names
+    without the quantity): ``x y z`` [m] FLOAT32, the station's node in the deformed shape placed at
+    the reference node's position in ``odom`` (as ``wing/markers``); ``beam_station_m`` FLOAT32, the
+    beam station from the left tip [m]; ``M1 M2 M3`` [N m] and ``F3`` [N] FLOAT64 (the
+    :data:`~flexgust_ros.simulation.LOAD_QUANTITIES`: twisting, flatwise and chordwise bending
+    moment, flatwise shear, trim plus perturbation, in the local beam frame); ``node`` UINT16 (1-based
+    from the left tip) and ``side`` INT8 (-1 the element on the node's left, ``l``; +1 its right,
+    ``r``).
 ``gust/velocity``
-    ``dim[0] = ("strip", n_strips, n_strips)``: the gust velocity [m/s] normal to each aerodynamic
-    strip, strips numbered from the left tip.
+    One point per aerodynamic strip, from the left tip: ``x y z`` [m] FLOAT32, the strip's centre
+    (the midpoint of its element's deformed end nodes, where ``wing/markers`` draws its gust arrow);
+    ``w_gust`` [m/s] FLOAT64, the gust velocity normal to the strip
+    (:data:`~flexgust_ros.simulation.GUST_QUANTITY`).
+
+The values are FLOAT64, as the simulator computes them: they are the exact state a controller is
+scored against, equal to the library's bit for bit (FLOAT64 is one of the datatypes of
+``sensor_msgs/msg/PointField``); the positions are FLOAT32, the type of the ``x y z`` fields that
+point-cloud viewers expect, and only place the values for drawing (44 km from the origin, an hour
+at 12.2 m/s, FLOAT32 still resolves 4 mm).  :func:`cloud_array` reads either cloud back as a numpy
+structured array (field names as above), :func:`loads_from_cloud` the loads as (n_sides, 4).
 """
 
 from __future__ import annotations
@@ -53,17 +63,23 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+from sensor_msgs.msg import JointState, PointCloud2, PointField
+from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..simulation import LOAD_QUANTITIES
+from ..simulation import GUST_QUANTITY, LOAD_QUANTITIES
 
 ODOM_FRAME = 'odom'
 BASE_FRAME = 'base_link'
-LOADS_QUANTITY_LABEL = ','.join(LOAD_QUANTITIES)
-STATIONS_COLUMNS = ('node', 'side', 'beam_station_m', 'y_m')
-STATIONS_COLUMN_LABEL = ','.join(STATIONS_COLUMNS)
+#: the fields of a point's position, FLOAT32 (what point-cloud viewers draw)
+POSITION_FIELDS = (('x', np.float32), ('y', np.float32), ('z', np.float32))
+#: the constant fields of a load station: its node (1-based from the left tip), side (-1 l, +1 r), beam station [m]
+STATION_FIELDS = (('beam_station_m', np.float32), ('node', np.uint16), ('side', np.int8))
+#: ``wing/loads``: one point per load station (the fields in their order in the point)
+LOAD_FIELDS = (POSITION_FIELDS + STATION_FIELDS[:1] + tuple((q, np.float64) for q in LOAD_QUANTITIES)
+               + STATION_FIELDS[1:])
+#: ``gust/velocity``: one point per strip
+GUST_FIELDS = POSITION_FIELDS + ((GUST_QUANTITY, np.float64),)
 #: [m per m/s] length of a gust arrow in ``wing/markers`` per unit gust velocity
 GUST_ARROW_M_PER_MPS = 5.0
 _NS = 1_000_000_000
@@ -90,31 +106,56 @@ def clock_msg(stamp):
 
 
 # ---------------------------------------------------------------------------------------------
-# Arrays
+# Point clouds
 # ---------------------------------------------------------------------------------------------
 
-def array_layout(dims):
-    """MultiArrayLayout for row-major ``dims = [(label, size), ...]``."""
-    strides = []
-    acc = 1
-    for _, size in reversed(dims):
-        acc *= size
-        strides.append(acc)
-    strides.reverse()
-    return MultiArrayLayout(
-        dim=[MultiArrayDimension(label=label, size=size, stride=stride)
-             for (label, size), stride in zip(dims, strides)],
-        data_offset=0)
+#: ``sensor_msgs/msg/PointField`` datatype of each numpy type used in a cloud
+_POINT_FIELD_TYPE = {np.dtype(np.int8): PointField.INT8, np.dtype(np.uint8): PointField.UINT8,
+                     np.dtype(np.int16): PointField.INT16, np.dtype(np.uint16): PointField.UINT16,
+                     np.dtype(np.int32): PointField.INT32, np.dtype(np.uint32): PointField.UINT32,
+                     np.dtype(np.float32): PointField.FLOAT32, np.dtype(np.float64): PointField.FLOAT64}
+_NUMPY_TYPE = {v: k for k, v in _POINT_FIELD_TYPE.items()}
 
 
-def loads_layout(n_sides):
-    return array_layout([('station', n_sides), (LOADS_QUANTITY_LABEL, len(LOAD_QUANTITIES))])
+def point_dtype(fields):
+    """Little-endian numpy structured dtype of ``fields`` ((name, numpy type), ...): every field at
+    its natural alignment, the point padded to a multiple of the largest (8 bytes with a FLOAT64)."""
+    return np.dtype([(name, np.dtype(t).newbyteorder('<')) for name, t in fields], align=True)
 
 
-def loads_from_msg(msg):
-    """(n_sides, 4) array of a ``wing/loads`` message (columns M1, M2, M3, F3)."""
-    d0, d1 = msg.layout.dim[0].size, msg.layout.dim[1].size
-    return np.frombuffer(msg.data, dtype=np.float64, count=d0 * d1, offset=8 * msg.layout.data_offset).reshape(d0, d1)
+def cloud_msg(dtype, n_points, frame_id):
+    """An unorganised (height 1), dense, little-endian PointCloud2 of ``n_points`` points of ``dtype``
+    (:func:`point_dtype`), its ``data`` zero."""
+    fields = [PointField(name=name, offset=off, datatype=_POINT_FIELD_TYPE[t.newbyteorder('=')], count=1)
+              for name, (t, off) in dtype.fields.items()]
+    m = PointCloud2(height=1, width=int(n_points), fields=fields, is_bigendian=False, point_step=dtype.itemsize,
+                    row_step=dtype.itemsize * int(n_points), is_dense=True)
+    m.header.frame_id = frame_id
+    m.data = bytes(dtype.itemsize * int(n_points))
+    return m
+
+
+def cloud_array(msg):
+    """The points of a PointCloud2 as a numpy structured array (one named field per PointField;
+    any field layout, either byte order; a copy-free view of ``msg.data``)."""
+    order = '>' if msg.is_bigendian else '<'
+    names, formats, offsets = [], [], []
+    for f in msg.fields:
+        t = _NUMPY_TYPE[f.datatype].newbyteorder(order)
+        names.append(f.name)
+        formats.append(t if f.count == 1 else (t, (f.count,)))
+        offsets.append(f.offset)
+    dtype = np.dtype({'names': names, 'formats': formats, 'offsets': offsets, 'itemsize': msg.point_step})
+    n = msg.width * msg.height
+    if msg.row_step != msg.point_step * msg.width:
+        raise ValueError(f'row_step {msg.row_step} with padding between rows is not supported')
+    return np.frombuffer(msg.data, dtype=dtype, count=n)
+
+
+def loads_from_cloud(msg):
+    """(n_sides, 4) array [N m, N] of a ``wing/loads`` cloud, columns :data:`LOAD_QUANTITIES`."""
+    pts = cloud_array(msg)
+    return np.stack([pts[q].astype(float) for q in LOAD_QUANTITIES], axis=-1)
 
 
 def parse_load_name(name):
@@ -125,27 +166,76 @@ def parse_load_name(name):
     return m.group(1), int(m.group(2)), (-1 if m.group(3) == 'l' else 1)
 
 
-def station_table(load_names, load_station_m, node_y_m):
-    """(n_sides, 4) table for ``wing/stations`` from the simulator's output layout.
+def station_rows(pts, node, side):
+    """Rows of the load station at ``node`` (1-based), ``side`` (-1 l, +1 r) in a ``wing/loads``
+    cloud's points (:func:`cloud_array`)."""
+    return np.flatnonzero((pts['node'] == node) & (pts['side'] == side))
 
-    ``load_names`` are the simulator's names of one quantity per station (``"M1@1r"``, ...),
-    ``load_station_m`` their beam stations [m], ``node_y_m`` the trim-shape y of every node [m].
+
+def wing_points(shape_m, position_m):
+    """[m] the deformed node positions ``shape_m`` (flight frame about the reference node) placed
+    at the reference node's position in ``odom``: where ``wing/markers`` and the clouds draw the wing."""
+    return np.asarray(shape_m) + np.asarray(position_m)[None, :]
+
+
+def strip_centres(points):
+    """[m] centre of every strip: the midpoint of its element's end nodes ``points`` (n_nodes, 3)."""
+    return 0.5 * (points[:-1] + points[1:])
+
+
+class LoadCloud:
+    """``wing/loads``: allocated once from the simulator's output layout, refilled every step.
+
+    Parameters
+    ----------
+    load_names : sequence of str
+        The simulator's names of one quantity at every load station (``"M1@1r"``, ...), from the
+        left tip (:attr:`~flexgust_ros.simulation.OutputLayout.load_names`).
+    load_station_m : sequence of float
+        [m] their beam stations.
     """
-    rows = []
-    for name, s in zip(load_names, load_station_m):
-        _, node, side = parse_load_name(name)
-        rows.append((node, side, float(s), float(node_y_m[node - 1])))
-    return np.array(rows, dtype=float)
+
+    dtype = point_dtype(LOAD_FIELDS)
+
+    def __init__(self, load_names, load_station_m):
+        parsed = [parse_load_name(n) for n in load_names]
+        self.node_index = np.array([node - 1 for _, node, _ in parsed])  # 0-based row of shape_m
+        self.points = np.zeros(len(parsed), dtype=self.dtype)
+        self.points['node'] = [node for _, node, _ in parsed]
+        self.points['side'] = [side for _, _, side in parsed]
+        self.points['beam_station_m'] = load_station_m
+        self.msg = cloud_msg(self.dtype, len(parsed), ODOM_FRAME)
+
+    def fill(self, loads, points_m, stamp):
+        """``loads`` (4, n_sides) [N m, N], the wing's nodes ``points_m`` (n_nodes, 3) in ``odom``."""
+        p = self.points
+        xyz = points_m[self.node_index]
+        p['x'], p['y'], p['z'] = xyz[:, 0], xyz[:, 1], xyz[:, 2]
+        for q, row in zip(LOAD_QUANTITIES, loads):
+            p[q] = row
+        self.msg.header.stamp = stamp
+        self.msg.data = p.tobytes()
+        return self.msg
 
 
-def stations_msg(table):
-    layout = array_layout([('station', table.shape[0]), (STATIONS_COLUMN_LABEL, table.shape[1])])
-    return Float64MultiArray(layout=layout,
-                             data=table.ravel().tolist())
+class GustCloud:
+    """``gust/velocity``: one point per strip at its centre, refilled every step."""
 
+    dtype = point_dtype(GUST_FIELDS)
 
-def vector_layout(label, n):
-    return array_layout([(label, n)])
+    def __init__(self, n_strips):
+        self.points = np.zeros(int(n_strips), dtype=self.dtype)
+        self.msg = cloud_msg(self.dtype, n_strips, ODOM_FRAME)
+
+    def fill(self, gust_mps, points_m, stamp):
+        """``gust_mps`` (n_strips,) [m/s], the wing's nodes ``points_m`` (n_nodes, 3) in ``odom``."""
+        p = self.points
+        c = strip_centres(points_m)
+        p['x'], p['y'], p['z'] = c[:, 0], c[:, 1], c[:, 2]
+        p[GUST_QUANTITY] = gust_mps
+        self.msg.header.stamp = stamp
+        self.msg.data = p.tobytes()
+        return self.msg
 
 
 # ---------------------------------------------------------------------------------------------
@@ -171,10 +261,11 @@ class StateMessages:
     halves the Python cost of a step compared with building the nested messages anew.
     """
 
-    def __init__(self, surface_names, n_sides, n_strips):
+    def __init__(self, surface_names, load_names, load_station_m, n_strips):
         self.clock = Clock()
-        self.loads = Float64MultiArray(layout=loads_layout(n_sides))
-        self.gust = Float64MultiArray(layout=vector_layout('strip', n_strips))
+        self._loads = LoadCloud(load_names, load_station_m)
+        self._gust = GustCloud(n_strips)
+        self.loads, self.gust = self._loads.msg, self._gust.msg
         self.surfaces = JointState()
         self.surfaces.name = list(surface_names)
         self.odom = Odometry()
@@ -185,8 +276,9 @@ class StateMessages:
         """Refill every message from ``snapshot`` stamped ``t_ns`` [ns]; returns the stamp."""
         stamp = time_msg(t_ns)
         self.clock.clock = stamp
-        self.loads.data = array.array('d', snapshot.loads.T.tobytes())
-        self.gust.data = array.array('d', np.ascontiguousarray(snapshot.gust_mps, dtype=float).tobytes())
+        points = wing_points(snapshot.shape_m, snapshot.position_m)
+        self._loads.fill(snapshot.loads, points, stamp)
+        self._gust.fill(snapshot.gust_mps, points, stamp)
         self.surfaces.header.stamp = stamp
         self.surfaces.position = array.array('d', np.ascontiguousarray(snapshot.controls_rad, dtype=float).tobytes())
         o = self.odom
@@ -260,14 +352,14 @@ class WingMarkers:
         self.msg = MarkerArray(markers=[self.line, self.pods] + self.arrows)
 
     def fill(self, shape_m, offset_m, gust_mps, stamp):
-        pts = np.asarray(shape_m) + np.asarray(offset_m)[None, :]
+        pts = wing_points(shape_m, offset_m)
         for m in self.msg.markers:
             m.header.stamp = stamp
         _set_points(self.line.points, pts.tolist())
         pod = pts[self.pod_nodes]
         pod[:, 2] -= self.pod_hang_m
         _set_points(self.pods.points, pod.tolist())
-        mid = 0.5 * (pts[:-1] + pts[1:])
+        mid = strip_centres(pts)
         top = mid.copy()
         top[:, 2] += GUST_ARROW_M_PER_MPS * np.asarray(gust_mps)
         for a, c, t in zip(self.arrows, mid.tolist(), top.tolist()):

@@ -1,9 +1,13 @@
 """``flexgust_gla_controller``: an example gust-load-alleviation controller for ``flexgust_node``.
 
-What a user's controller looks like: it reads ``wing/loads`` (the layout from the latched
-``wing/stations``) and ``odom`` (for the stamp), and commands ``control_surfaces/command`` with
-absolute deflections relative to the latched trim ``control_surfaces/trim``.  It works in every
-time mode of the simulator; in ``lockstep`` it echoes the stamp of the state it answers.
+What a user's controller looks like: it reads ``wing/loads`` (a point cloud, one point per load
+station, :data:`.conversions.LOAD_FIELDS`) and ``odom``, pairs them by stamp, and commands
+``control_surfaces/command`` with absolute deflections relative to the latched trim
+``control_surfaces/trim``.  It acts on the state of step k only with the ``odom`` and the
+``wing/loads`` stamped t_k (:class:`.pairing.StampPairing`: the two topics of one step can arrive
+in either order), answers with that stamp, and counts and logs the messages that found no partner
+of the same stamp (it never falls back on the latest loads).  It works in every time mode of the
+simulator; in ``lockstep`` the echoed stamp answers the step.
 
 Control law (:class:`GlaLaw`), per state sample k at sim time t_k:
 
@@ -35,7 +39,6 @@ import gc
 import math
 import sys
 
-import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import JumpThreshold
@@ -47,8 +50,12 @@ from sensor_msgs.msg import JointState
 
 from . import conversions as cv
 from . import interface as ifc
+from .commands import WarnThrottle
+from .pairing import StampPairing
 
 _NS = 1_000_000_000
+#: [s] throttle of the warnings about messages without a partner of the same stamp
+WARN_THROTTLE_S = 2.0
 
 
 class GlaLaw:
@@ -116,7 +123,8 @@ class GlaController(Node):
         self.declare_parameter('inner_ratio', 1.0, _described(
             '[-] inner flaps move by -inner_ratio * u (0 = outer flaps only)', 0.0, 2.0))
         self.declare_parameter('station', 'M2@16r', ParameterDescriptor(
-            description='sensed load, quantity@node side as in wing/stations (M1|M2|M3|F3 @ node l|r)', read_only=True))
+            description='sensed load, quantity@node side as in the fields node, side of wing/loads (M1|M2|M3|F3 @ '
+                        'node l|r)', read_only=True))
         self.declare_parameter('outer_surfaces', ['flap_left_outer', 'flap_right_outer'], ParameterDescriptor(
             description='surfaces moved by +u', read_only=True))
         self.declare_parameter('inner_surfaces', ['flap_left_inner', 'flap_right_inner'], ParameterDescriptor(
@@ -126,15 +134,14 @@ class GlaController(Node):
         self.add_on_set_parameters_callback(self._check)
         self.add_post_set_parameters_callback(self._apply)
         quantity, node, side = cv.parse_load_name(self.get_parameter('station').value)
-        self._want = (cv.LOAD_QUANTITIES.index(quantity), node, side)
+        self._want = (quantity, node, side)
         self._law = GlaLaw(self._p('gain_rad_per_nm'), self._p('mean_time_constant_s'), self._p('lowpass_hz'),
                            self._p('authority_rad'))
         self._row = None  # station row in wing/loads
         self._trim = None  # {surface: rad}
-        self._load = None
-        self._odom_ns = None
-        self._answered_ns = None
-        self._answer = None
+        self.pairing = StampPairing(('odom', 'loads'))
+        self._unpaired_seen = 0
+        self._throttle = WarnThrottle(WARN_THROTTLE_S)
         self.answers = 0
         self._pub = self.create_publisher(ifc.COMMAND.type_class(), ifc.COMMAND.name, ifc.COMMAND.qos.profile(),
                                           event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
@@ -142,8 +149,7 @@ class GlaController(Node):
         # stopped or overloaded controller) can make the simulator's reliable writers block on it; a
         # best-effort reader never slows the simulator, and in lockstep it never has more than one
         # sample per topic in flight, so nothing is lost on one host
-        for topic, cb in ((ifc.STATIONS, self._on_stations), (ifc.SURFACE_TRIM, self._on_trim),
-                          (ifc.LOADS, self._on_loads), (ifc.ODOM, self._on_odom)):
+        for topic, cb in ((ifc.SURFACE_TRIM, self._on_trim), (ifc.LOADS, self._on_loads), (ifc.ODOM, self._on_odom)):
             qos = topic.qos if topic.qos is ifc.LATCHED_QOS else ifc.CONSUMER_QOS
             self.create_subscription(topic.type_class(), topic.name, cb, qos.profile())
         # The handle must be kept: a dropped jump callback crashes rclpy on the next backward jump.
@@ -171,57 +177,60 @@ class GlaController(Node):
             law.lowpass_hz, law.authority = self._p('lowpass_hz'), self._p('authority_rad')
 
     # ----------------------------------------------------------------- inputs
-    def _on_stations(self, msg):
-        table = np.frombuffer(msg.data, dtype=np.float64).reshape(msg.layout.dim[0].size, msg.layout.dim[1].size)
-        cols = msg.layout.dim[1].label.split(',')
-        q, node, side = self._want
-        hit = np.flatnonzero((table[:, cols.index('node')] == node) & (table[:, cols.index('side')] == side))
-        if hit.size != 1:
-            self.get_logger().error(f'station {self.get_parameter("station").value} is not in {ifc.STATIONS.name}')
-            return
-        self._row = int(hit[0])
+    def _sensed(self, msg):
+        """The sensed load of a ``wing/loads`` cloud [N m or N], None when its station is not there."""
+        pts = cv.cloud_array(msg)
+        quantity, node, side = self._want
+        row = self._row
+        if row is None or row >= pts.size or pts['node'][row] != node or pts['side'][row] != side:
+            hit = cv.station_rows(pts, node, side)
+            if hit.size != 1:
+                self._warn(('station',), f'station {self.get_parameter("station").value} is not in {ifc.LOADS.name}')
+                return None
+            self._row = row = int(hit[0])
+        return float(pts[quantity][row])
 
     def _on_trim(self, msg):
         self._trim = dict(zip(msg.name, msg.position))
         self._law.reset()
 
     def _on_loads(self, msg):
-        if self._row is None:
-            return
-        q = self._want[0]
-        self._load = cv.loads_from_msg(msg)[self._row, q]
+        self._paired(self.pairing.add('loads', cv.stamp_ns(msg.header.stamp), self._sensed(msg)))
 
     def _on_odom(self, msg):
-        t_ns = cv.stamp_ns(msg.header.stamp)
-        if self._answered_ns is not None and t_ns < self._answered_ns:
-            # the simulator was reset (time went back): start the filters again
-            self._law.reset()
-            self._answered_ns = None
-        self._odom_ns = t_ns
-        self._answer_state()
+        self._paired(self.pairing.add('odom', cv.stamp_ns(msg.header.stamp)))
 
     def _on_jump(self, jump):
         self.get_logger().info(f'sim time jumped by {jump.delta.nanoseconds / _NS:+.6f} s')
 
-    # ----------------------------------------------------------------- answer
-    def _answer_state(self):
-        """Answer the state stamped like this odom, with the latest wing/loads.
+    def _warn(self, key, text):
+        suppressed = self._throttle(key)
+        if suppressed is not None:
+            self.get_logger().warning(text + (f' ({suppressed} more like it not shown)' if suppressed else ''))
 
-        The simulator publishes wing/loads before odom, and between two processes on one host the
-        middleware (Fast DDS: one receive channel per participant) hands them over in that order,
-        so the latest loads are those of this step (the wing/loads subscription is created first,
-        so it is also served first when both are ready; the lockstep determinism test checks the
-        pairing).  Answering on every odom at once, never waiting for a second message, keeps the
+    # ----------------------------------------------------------------- answer
+    def _paired(self, pair):
+        """After each message: report what found no partner, answer a complete pair."""
+        n = self.pairing.n_unpaired
+        if n > self._unpaired_seen:
+            self._unpaired_seen = n
+            self._warn(('unpaired',), f'{ifc.ODOM.name} and {ifc.LOADS.name}: messages without a partner of the same '
+                       f'stamp were dropped, their steps not answered ({self.pairing.text()} since the start)')
+        if pair is not None:
+            if pair.restarted:  # the simulator was reset or retrimmed (time went back): filters from scratch
+                self._law.reset()
+            self._answer(pair.t_ns, pair.values['loads'])
+
+    def _answer(self, t_ns, load):
+        """Answer the state stamped ``t_ns`` with the sensed load of the same stamp (None: unknown).
+
+        Answering at once when the pair is complete, never waiting for later messages, keeps the
         loop from locking into late answers after lockstep timeouts.
         """
-        t_ns = self._odom_ns
-        if self._answered_ns is not None and t_ns <= self._answered_ns:
-            return  # a repeated state: answered already
-        self._answered_ns = t_ns
         msg = JointState()
         msg.header.stamp = cv.time_msg(t_ns)
-        if self._trim is not None and self._load is not None:
-            u = self._law.update(float(self._load), t_ns / _NS) if self._p('enabled') else 0.0
+        if self._trim is not None and load is not None:
+            u = self._law.update(load, t_ns / _NS) if self._p('enabled') else 0.0
             ratio = self._p('inner_ratio')
             names, pos = [], []
             for n in self._p('outer_surfaces'):
@@ -257,6 +266,8 @@ def main(args=None):
             raise
     finally:
         if node is not None:
+            # the pairing's counts at the end (logging works after a signal shut the context down)
+            node.get_logger().info(f'stamp pairing of {ifc.ODOM.name} and {ifc.LOADS.name}: {node.pairing.text()}')
             node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -120,9 +120,8 @@ def _topic(name, type_name, qos, direction='published'):
 # topics the simulator publishes
 CLOCK = _topic('/clock', 'rosgraph_msgs/msg/Clock', STATE_QOS)
 ODOM = _topic('odom', 'nav_msgs/msg/Odometry', STATE_QOS)
-LOADS = _topic('wing/loads', 'std_msgs/msg/Float64MultiArray', STATE_QOS)
-STATIONS = _topic('wing/stations', 'std_msgs/msg/Float64MultiArray', LATCHED_QOS)
-GUST = _topic('gust/velocity', 'std_msgs/msg/Float64MultiArray', STATE_QOS)
+LOADS = _topic('wing/loads', 'sensor_msgs/msg/PointCloud2', STATE_QOS)
+GUST = _topic('gust/velocity', 'sensor_msgs/msg/PointCloud2', STATE_QOS)
 SURFACE_STATE = _topic('control_surfaces/state', 'sensor_msgs/msg/JointState', STATE_QOS)
 SURFACE_TRIM = _topic('control_surfaces/trim', 'sensor_msgs/msg/JointState', LATCHED_QOS)
 MARKERS = _topic('wing/markers', 'visualization_msgs/msg/MarkerArray', STATE_QOS)
@@ -133,10 +132,10 @@ COMMANDS = _topic('control_surfaces/commands', 'std_msgs/msg/Float64MultiArray',
 THRUST = _topic('thrust/command', 'std_msgs/msg/Float64MultiArray', COMMAND_QOS, 'subscribed')
 
 #: every topic of the simulator, in the order of docs/ros-interface.md
-TOPICS = (CLOCK, ODOM, LOADS, STATIONS, GUST, SURFACE_STATE, SURFACE_TRIM, MARKERS, DIAGNOSTICS,
+TOPICS = (CLOCK, ODOM, LOADS, GUST, SURFACE_STATE, SURFACE_TRIM, MARKERS, DIAGNOSTICS,
           COMMAND, COMMANDS, THRUST)
 #: the state topics published every step, in their per-step order (/clock first, odom carries the
-#: lockstep stamp a controller answers; the rest go out while it computes)
+#: lockstep stamp a controller answers; the rest go out while it computes), all with the same stamp
 STEP_ORDER = (CLOCK, LOADS, ODOM, SURFACE_STATE, GUST)
 
 # services of the simulator (its own: ``~/``)

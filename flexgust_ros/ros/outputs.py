@@ -27,7 +27,8 @@ class Outputs:
                                               event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
                      for t in ifc.TOPICS if t.direction == 'published'}
         d = description
-        self.msgs = m = cv.StateMessages(d.surface_names, d.outputs.n_sides, d.n_strips)
+        lay = d.outputs
+        self.msgs = m = cv.StateMessages(d.surface_names, lay.load_names[:lay.n_sides], lay.load_station_m, d.n_strips)
         self._markers = cv.WingMarkers(d.n_nodes, d.pod_nodes, d.pod_hang_m, d.n_strips)
         of = {ifc.CLOCK: m.clock, ifc.LOADS: m.loads, ifc.ODOM: m.odom, ifc.SURFACE_STATE: m.surfaces,
               ifc.GUST: m.gust}
@@ -41,10 +42,7 @@ class Outputs:
             pub.publish(msg)
 
     def static(self, description, t_ns):
-        """The latched ``wing/stations`` and ``control_surfaces/trim``, and ``/clock`` at ``t_ns``."""
-        lay = description.outputs
-        table = cv.station_table(lay.load_names[:lay.n_sides], lay.load_station_m, description.trim.shape_m[:, 1])
-        self._pub[ifc.STATIONS].publish(cv.stations_msg(table))
+        """The latched ``control_surfaces/trim``, and ``/clock`` at ``t_ns``."""
         self._pub[ifc.SURFACE_TRIM].publish(
             cv.joint_state_msg(description.surface_names, description.trim.controls_rad, cv.time_msg(0)))
         self.clock(t_ns)

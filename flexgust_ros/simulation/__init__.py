@@ -27,8 +27,8 @@ from __future__ import annotations
 from ..analysis.operating_point import OperatingPoint
 from ..analysis.turbulence import TurbulenceModel
 from ..errors import InputError
-from .interface import (LOAD_QUANTITIES, LOAD_UNITS, RIGID_NAMES, RIGID_UNITS, RMS_OUTPUTS, OutputLayout, PlantKind,
-                        Simulator, SimulatorDescription, Stability, TrimValues)
+from .interface import (GUST_QUANTITY, GUST_UNIT, LOAD_QUANTITIES, LOAD_UNITS, RIGID_NAMES, RIGID_UNITS, RMS_OUTPUTS,
+                        OutputLayout, PlantKind, Simulator, SimulatorDescription, Stability, TrimValues)
 from .kinematics import body_to_flight, world_points
 from .linear import LinearPlant
 from .nonlinear import NonlinearPlant
@@ -58,7 +58,7 @@ def build_simulator(aircraft_or_point, settings: SimulationSettings = Simulation
 
 
 __all__ = [
-    "LOAD_QUANTITIES", "LOAD_UNITS", "RIGID_NAMES", "RIGID_UNITS", "RMS_OUTPUTS", "MAX_STEP_S", "NPZ_KEYS",
+    "GUST_QUANTITY", "GUST_UNIT", "LOAD_QUANTITIES", "LOAD_UNITS", "RIGID_NAMES", "RIGID_UNITS", "RMS_OUTPUTS", "MAX_STEP_S", "NPZ_KEYS",
     "STOCHASTIC_MODELS", "BatchRms", "LinearPlant", "NonlinearPlant", "OperatingPoint", "OutputLayout", "PlantKind",
     "SimulationRecord", "SimulationSettings", "Simulator", "SimulatorDescription", "Snapshot", "Stability",
     "TrimValues", "TurbulenceModel", "TurbulenceSettings", "batch_means_relative_standard_error", "body_to_flight", "build_simulator",

@@ -35,6 +35,10 @@ from ..errors import FlexgustError, InputError
 LOAD_QUANTITIES = ("M1", "M2", "M3", "F3")
 #: their SI units
 LOAD_UNITS = ("N m", "N m", "N m", "N")
+#: the gust input of each aerodynamic strip (a snapshot's ``gust_mps``): velocity normal to the strip
+GUST_QUANTITY = "w_gust"
+#: its SI unit
+GUST_UNIT = "m/s"
 #: rigid-body outputs at the reference node, body FLU: velocities, rates, gravity direction
 RIGID_NAMES = ("u", "v", "w", "p", "q", "r", "g_x", "g_y", "g_z")
 RIGID_UNITS = ("m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s", "-", "-", "-")

@@ -39,38 +39,88 @@ def test_attitude_quaternion_follows_rep103_flu():
     assert sum(c * c for c in q) == pytest.approx(1.0)
 
 
-def test_loads_layout_round_trip_and_station_table():
-    from flexgust_ros.ros import conversions as cv
+def _layout_names():
+    """The simulator's load names of one quantity for 3 nodes (sides 1r, 2l, 2r, 3l), and stations."""
+    return ['M1@1r', 'M1@2l', 'M1@2r', 'M1@3l'], [0.0, 2.4, 2.4, 4.8]
 
-    loads = np.arange(4 * 6, dtype=float).reshape(4, 6)
-    snap = types.SimpleNamespace(loads=loads, gust_mps=np.zeros(2), controls_rad=np.zeros(1),
-                                 position_m=np.zeros(3), attitude_rad=np.zeros(3), rigid=np.zeros(9))
-    m = cv.StateMessages(['s0'], 6, 2)
-    m.fill(snap, 0)
-    msg = m.loads
-    assert [(d.label, d.size, d.stride) for d in msg.layout.dim] == [('station', 6, 24), ('M1,M2,M3,F3', 4, 4)]
-    assert list(msg.data[:4]) == [0.0, 6.0, 12.0, 18.0]  # station 0: M1, M2, M3, F3
-    np.testing.assert_array_equal(cv.loads_from_msg(msg), loads.T)
-    table = cv.station_table(['M1@1r', 'M1@2l', 'M1@2r', 'M1@3l'], [0.0, 2.4, 2.4, 4.8], [3.0, 2.0, 1.0])
-    np.testing.assert_array_equal(table[:, :2], [[1, 1], [2, -1], [2, 1], [3, -1]])
-    np.testing.assert_array_equal(table[:, 3], [3.0, 2.0, 2.0, 1.0])
+
+def test_loads_cloud_round_trip_values_labels_and_positions():
+    """Given loads, a deformed shape and the simulator's labels, the wing/loads cloud, serialised
+    and read back as a subscriber gets it, gives every value bit for bit (FLOAT64), the labels of
+    LOAD_QUANTITIES and the station fields, and each station at its node's position (FLOAT32)."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import PointCloud2, PointField
+
+    from flexgust_ros.ros import conversions as cv
+    from flexgust_ros.simulation import LOAD_QUANTITIES
+
+    names, stations = _layout_names()
+    rng = np.random.default_rng(3)
+    loads = rng.normal(size=(4, 4)) * 1e4  # (quantity, station)
+    points = rng.normal(size=(3, 3)) * 30.0  # 3 nodes
+    cloud = cv.LoadCloud(names, stations)
+    msg = cloud.fill(loads, points, cv.time_msg(1_230_000_000))
+    back = deserialize_message(serialize_message(msg), PointCloud2)
+    assert (back.header.stamp.sec, back.header.stamp.nanosec) == (1, 230_000_000)
+    assert back.header.frame_id == cv.ODOM_FRAME == 'odom'
+    assert (back.height, back.width, back.is_bigendian, back.is_dense) == (1, 4, False, True)
+    assert back.row_step == back.point_step * 4 and len(back.data) == back.row_step
+    fields = {f.name: f for f in back.fields}
+    assert [f.name for f in back.fields] == [n for n, _ in cv.LOAD_FIELDS]
+    assert list(fields)[3:9] == ['beam_station_m', *LOAD_QUANTITIES, 'node'][:6]
+    assert all(fields[q].datatype == PointField.FLOAT64 for q in LOAD_QUANTITIES)
+    assert all(fields[c].datatype == PointField.FLOAT32 for c in 'xyz')
+    assert (fields['node'].datatype, fields['side'].datatype) == (PointField.UINT16, PointField.INT8)
+    assert all(f.count == 1 and f.offset % np.dtype(cv._NUMPY_TYPE[f.datatype]).itemsize == 0 for f in back.fields)
+    np.testing.assert_array_equal(cv.loads_from_cloud(back), loads.T)  # bit for bit
+    pts = cv.cloud_array(back)
+    np.testing.assert_array_equal(pts['node'], [1, 2, 2, 3])
+    np.testing.assert_array_equal(pts['side'], [1, -1, 1, -1])
+    np.testing.assert_array_equal(pts['beam_station_m'], np.float32(stations))
+    xyz = np.stack([pts['x'], pts['y'], pts['z']], axis=-1)
+    np.testing.assert_array_equal(xyz, points[[0, 1, 1, 2]].astype(np.float32))
+    assert cv.station_rows(pts, 2, 1).tolist() == [2] and cv.station_rows(pts, 4, 1).size == 0
+    # refilled in place: the next step's values, the same layout
+    msg2 = cloud.fill(loads + 1.0, points, cv.time_msg(1_240_000_000))
+    np.testing.assert_array_equal(cv.loads_from_cloud(msg2), loads.T + 1.0)
     with pytest.raises(ValueError):
         cv.parse_load_name('vz@3')
 
 
-def test_state_messages_are_refilled_from_a_snapshot():
+def test_gust_cloud_round_trip_and_strip_centres():
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import PointCloud2, PointField
+
+    from flexgust_ros.ros import conversions as cv
+    from flexgust_ros.simulation import GUST_QUANTITY
+
+    nodes = np.array([[0.0, 2.0, 1.0], [0.0, 0.0, 0.0], [0.2, -2.0, 1.0]])
+    gust = np.array([0.123456789012345, -0.5])
+    msg = cv.GustCloud(2).fill(gust, nodes, cv.time_msg(10))
+    back = deserialize_message(serialize_message(msg), PointCloud2)
+    assert [(f.name, f.datatype) for f in back.fields] == [('x', PointField.FLOAT32), ('y', PointField.FLOAT32),
+                                                           ('z', PointField.FLOAT32), (GUST_QUANTITY, PointField.FLOAT64)]
+    assert back.header.frame_id == 'odom' and back.header.stamp.nanosec == 10 and back.width == 2
+    pts = cv.cloud_array(back)
+    np.testing.assert_array_equal(pts[GUST_QUANTITY], gust)
+    np.testing.assert_array_equal(np.stack([pts['x'], pts['y'], pts['z']], -1),
+                                  np.float32([[0.0, 1.0, 0.5], [0.1, -1.0, 0.5]]))
+
+
+def test_cloud_array_reads_a_big_endian_cloud_with_other_offsets():
+    """The reader follows the message's fields, not the writer's layout."""
+    from sensor_msgs.msg import PointCloud2, PointField
+
     from flexgust_ros.ros import conversions as cv
 
-    snap = types.SimpleNamespace(loads=np.ones((4, 60)), gust_mps=np.full(30, 0.5), controls_rad=np.zeros(6),
-                                 position_m=np.array([1.0, 2.0, 3.0]), attitude_rad=np.zeros(3),
-                                 rigid=np.arange(9.0))
-    m = cv.StateMessages([f's{i}' for i in range(6)], 60, 30)
-    stamp = m.fill(snap, 1_500_000_000)
-    assert (stamp.sec, stamp.nanosec) == (1, 500_000_000)
-    assert m.clock.clock == stamp and m.odom.header.stamp == stamp and m.surfaces.header.stamp == stamp
-    assert len(m.loads.data) == 240 and list(m.gust.data) == [0.5] * 30
-    assert (m.odom.twist.twist.linear.z, m.odom.twist.twist.angular.z) == (2.0, 5.0)
-    assert m.odom.pose.pose.position.y == 2.0 and m.odom.pose.pose.orientation.w == 1.0
+    dt = np.dtype({'names': ['a', 'b'], 'formats': ['>f8', '>i2'], 'offsets': [2, 12], 'itemsize': 16})
+    arr = np.zeros(3, dt)
+    arr['a'], arr['b'] = [1.5, -2.0, 3.25], [7, -8, 9]
+    msg = PointCloud2(height=1, width=3, is_bigendian=True, point_step=16, row_step=48, data=arr.tobytes(),
+                      fields=[PointField(name='a', offset=2, datatype=PointField.FLOAT64, count=1),
+                              PointField(name='b', offset=12, datatype=PointField.INT16, count=1)])
+    pts = cv.cloud_array(msg)
+    assert pts['a'].tolist() == [1.5, -2.0, 3.25] and pts['b'].tolist() == [7, -8, 9]
 
 
 def test_commands_are_validated_by_reason():
