@@ -95,7 +95,6 @@ class Listener:
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry
         from rclpy.executors import SingleThreadedExecutor
-        from std_msgs.msg import Float64MultiArray
 
         self.rclpy = rclpy
         self.ctx = rclpy.Context()
@@ -107,7 +106,7 @@ class Listener:
         self.diag = None
         if state:
             self.node.create_subscription(Odometry, ifc.ODOM.name, self._on_odom, qos)
-            self.node.create_subscription(Float64MultiArray, ifc.LOADS.name, self._on_loads, qos)
+            self.node.create_subscription(ifc.LOADS.type_class(), ifc.LOADS.name, self._on_loads, qos)
         self.diag_history = []  # (arrival, values)
         self.node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS.name, self._on_diag, ifc.STATE_QOS.profile())
         self.ex = SingleThreadedExecutor(context=self.ctx)

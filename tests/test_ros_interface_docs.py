@@ -174,3 +174,18 @@ def test_the_checks_find_a_wrong_default_unit_range_kind_and_a_missing_parameter
         assert any(p.startswith(needle) for p in problems), (needle, problems)
     wrong_topics = documented_topics(doc.replace('| `odom` | `nav_msgs/msg/Odometry`', '| `odom` | `nav_msgs/msg/Path`'))
     assert wrong_topics['odom'][0] == 'nav_msgs/msg/Path'
+
+
+def test_the_point_cloud_tables_match_the_conversions(doc):
+    """docs/ros-interface.md#point-clouds gives every field of wing/loads and gust/velocity with its
+    datatype and offset, and the point step, as conversions.py lays them out (the one definition)."""
+    pytest.importorskip('sensor_msgs')  # the PointField datatypes come with the ROS wheels
+    from flexgust_ros.ros import conversions as cv
+
+    names = {7: 'FLOAT32', 8: 'FLOAT64', 4: 'UINT16', 1: 'INT8'}
+    rows = {unticked(r[0]): r for r in table_rows(section(doc, 'point-clouds'))}
+    for topic, cloud in ((ifc.LOADS, cv.LoadCloud(['M1@1r', 'M1@2l'], [0.0, 1.0])), (ifc.GUST, cv.GustCloud(2))):
+        msg = cloud.msg
+        documented = [tuple(f.replace('`', '').split()) for f in rows[topic.name][2].split(', ')]
+        assert documented == [(f.name, names[f.datatype], str(f.offset)) for f in msg.fields], topic.name
+        assert int(rows[topic.name][3]) == msg.point_step

@@ -504,7 +504,7 @@ def run_demo(opts, say):
             if time.monotonic() > deadline:
                 raise DemoError(f'wall timeout: the nodes were not ready after {wall_timeout_s:g} s')
             time.sleep(0.1)
-        time.sleep(0.5)  # the latched trim and stations reach the controllers
+        time.sleep(0.5)  # the latched trim reaches the controllers
         startup_s = time.monotonic() - wall0
         say(f'ready in {startup_s:.1f} s')
         results = {}
