@@ -58,7 +58,8 @@ def build_simulator(aircraft_or_point, settings: SimulationSettings = Simulation
 
 
 __all__ = [
-    "GUST_QUANTITY", "GUST_UNIT", "LOAD_QUANTITIES", "LOAD_UNITS", "RIGID_NAMES", "RIGID_UNITS", "RMS_OUTPUTS", "MAX_STEP_S", "NPZ_KEYS",
+    "GUST_QUANTITY", "GUST_UNIT", "LOAD_QUANTITIES", "LOAD_UNITS", "RIGID_NAMES", "RIGID_UNITS", "RMS_OUTPUTS",
+    "MAX_STEP_S", "NPZ_KEYS",
     "STOCHASTIC_MODELS", "BatchRms", "LinearPlant", "NonlinearPlant", "OperatingPoint", "OutputLayout", "PlantKind",
     "SimulationRecord", "SimulationSettings", "Simulator", "SimulatorDescription", "Snapshot", "Stability",
     "TrimValues", "TurbulenceModel", "TurbulenceSettings", "batch_means_relative_standard_error", "body_to_flight", "build_simulator",

@@ -98,8 +98,8 @@ def test_gust_cloud_round_trip_and_strip_centres():
     gust = np.array([0.123456789012345, -0.5])
     msg = cv.GustCloud(2).fill(gust, nodes, cv.time_msg(10))
     back = deserialize_message(serialize_message(msg), PointCloud2)
-    assert [(f.name, f.datatype) for f in back.fields] == [('x', PointField.FLOAT32), ('y', PointField.FLOAT32),
-                                                           ('z', PointField.FLOAT32), (GUST_QUANTITY, PointField.FLOAT64)]
+    assert [(f.name, f.datatype) for f in back.fields] == [
+        ('x', PointField.FLOAT32), ('y', PointField.FLOAT32), ('z', PointField.FLOAT32), (GUST_QUANTITY, PointField.FLOAT64)]
     assert back.header.frame_id == 'odom' and back.header.stamp.nanosec == 10 and back.width == 2
     pts = cv.cloud_array(back)
     np.testing.assert_array_equal(pts[GUST_QUANTITY], gust)
