@@ -59,7 +59,7 @@ def test_a_failed_step_stops_the_node_with_an_error_and_a_closed_recording(tmp_p
     from diagnostic_msgs.msg import DiagnosticStatus
 
     from flexgust_ros.recording.rerun_sink import ENTITY_PATHS, read_entity
-    from flexgust_ros.ros.conversions import loads_from_msg, stamp_ns
+    from flexgust_ros.ros.conversions import loads_from_cloud, stamp_ns
 
     snaps = library['snaps']
     k_fail = len(snaps) - 1
@@ -96,8 +96,8 @@ def test_a_failed_step_stops_the_node_with_an_error_and_a_closed_recording(tmp_p
         assert clocks[-1] == t_fail_ns and max(clocks) == t_fail_ns, (clocks[-3:], t_fail_ns)
         assert len(rec['odom']) == k_fail + 1 and len(rec['loads']) == k_fail + 1
         for k, ((_, loads), (_, odom)) in enumerate(zip(rec['loads'], rec['odom'])):
-            assert stamp_ns(odom.header.stamp) == k * int(DT_S * 1e9)
-            np.testing.assert_allclose(loads_from_msg(loads), snaps[k].loads.T, rtol=1e-10, atol=1e-8,
+            assert stamp_ns(odom.header.stamp) == stamp_ns(loads.header.stamp) == k * int(DT_S * 1e9)
+            np.testing.assert_allclose(loads_from_cloud(loads), snaps[k].loads.T, rtol=1e-10, atol=1e-8,
                                        err_msg=f'loads at step {k}')
         assert sim.wait_for_log('rerun recording flushed and closed', 5), sim.log()[-2000:]
         log = sim.log()

@@ -97,12 +97,14 @@ def _run(loop, enabled):
     wall = time.monotonic() - t0
     assert ros.call(ifc.SRV_PAUSE, pause_request(True)).success
     assert _quiet(rec)
-    from flexgust_ros.ros.conversions import loads_from_msg, stamp_ns
+    from flexgust_ros.ros.conversions import loads_from_cloud, stamp_ns
 
     odom = [m for _, m in rec['odom'][:N_RUN]]
+    loads = [m for _, m in rec['loads'][:N_RUN]]
     run = {
         'stamps': np.array([stamp_ns(m.header.stamp) for m in odom]),
-        'loads': np.array([loads_from_msg(m) for _, m in rec['loads'][:N_RUN]]),
+        'loads_stamps': np.array([stamp_ns(m.header.stamp) for m in loads]),
+        'loads': np.array([loads_from_cloud(m) for m in loads]),
         'twist': np.array([[m.twist.twist.linear.z, m.twist.twist.angular.y] for m in odom]),
         'flaps': np.array([list(m.position) for _, m in rec['surfaces'][:N_RUN]]),
         'command_stamps': [stamp_ns(m.header.stamp) for _, m in rec['commands']],
@@ -115,7 +117,7 @@ def _run(loop, enabled):
 def _m2(run):
     from flexgust_ros.ros.conversions import LOAD_QUANTITIES
 
-    # station of M2@16r in the loads layout: node 16, right side (see wing/stations)
+    # station of M2@16r in the loads cloud: node 16, right side (the fields node, side)
     return run['loads'][:, 30, LOAD_QUANTITIES.index('M2')]
 
 
@@ -128,10 +130,13 @@ def test_lockstep_closes_the_loop_deterministically(loop):
     b = _run(loop, enabled=False)
     for run in (a, b):
         assert np.array_equal(run['stamps'], np.arange(N_RUN) * int(DT_S * 1e9))
+        assert np.array_equal(run['loads_stamps'], run['stamps'])  # the k-th loads are step k's
         assert set(run['stamps'].tolist()) <= set(run['command_stamps'])  # each state answered
         assert int(run['diag']['lockstep_timeouts']) == 0, run['diag']
     assert np.array_equal(a['loads'], b['loads'])
     assert np.array_equal(a['twist'], b['twist'])
+    # the controller paired every odom with the loads of its stamp: nothing dropped, nothing stale
+    assert 'without a partner' not in loop['gla'].log(), loop['gla'].log()[-2000:]
     print(f"\nlockstep, {loop['plant']} plant: {a['steps_per_s']:.0f} and {b['steps_per_s']:.0f} steps/s "
           'with the controller in another process')
 
@@ -231,6 +236,7 @@ def test_sigterm_and_sigint_exit_zero_and_the_recording_is_valid(loop):
     _run(loop, enabled=True)  # 3000 closed-loop steps to record (paused at the end)
     assert loop['sim'].stop(signal.SIGTERM) == 0, loop['sim'].log()
     assert loop['gla'].stop(signal.SIGINT) == 0, loop['gla'].log()
+    assert 'stamp pairing of odom and wing/loads: paired' in loop['gla'].log(), loop['gla'].log()[-2000:]
     last = loop['rec']['clock'][-1][1].clock
     assert_recording_covers(loop['rrd'], 0.0, last.sec + 1e-9 * last.nanosec)
     t, cols = read_entity(loop['rrd'], '/loads/bending_moment')

@@ -72,11 +72,10 @@ def stream(tmp_path, libraries, request):
             'surfaces': ros.record(ifc.SURFACE_STATE),
             'markers': ros.record(ifc.MARKERS, keep=20),
             'diag': ros.record(ifc.DIAGNOSTICS, keep=50),
-            'stations': ros.record(ifc.STATIONS),
             'trim': ros.record(ifc.SURFACE_TRIM),
         }
         assert proc.wait_for_log('ready in', STARTUP_S), proc.log()
-        assert wait_until(lambda: ros.node.count_publishers(ifc.ODOM.name) > 0 and rec['stations'] and rec['trim'], 20)
+        assert wait_until(lambda: ros.node.count_publishers(ifc.ODOM.name) > 0 and rec['trim'], 20)
         time.sleep(0.5)  # let every subscription match before the first step
         res = ros.call(ifc.SRV_PAUSE, pause_request(False))
         assert res is not None and res.success, res
@@ -87,40 +86,75 @@ def stream(tmp_path, libraries, request):
         proc.stop()
 
 
+def _by_stamp(records, stamp_of):
+    """{stamp [ns]: the first message with it} of (arrival, message) records."""
+    out = {}
+    for _, m in records:
+        out.setdefault(stamp_of(m), m)
+    return out
+
+
 @timeout(60)
 @pytest.mark.parametrize('stream', ['linear', 'nonlinear'], indirect=True)
-def test_loads_equal_the_library_for_the_same_seed(stream):
+def test_every_step_is_stamped_alike_on_every_topic_and_equals_the_library(stream):
     """Given the node and the library with the same settings (either plant), when N steps run
-    without commands, the published loads, gusts, rigid-body state and deflections equal the
-    library's step by step."""
-    from flexgust_ros.ros.conversions import loads_from_msg
+    without commands, seen from this independent client: the odom, wing/loads and gust/velocity of
+    each step carry the same stamp, which is that step's /clock; paired by that stamp, the loads,
+    gusts, rigid-body state and the deformed positions equal the library's step by step."""
+    from flexgust_ros.ros.conversions import cloud_array, loads_from_cloud, stamp_ns
+    from flexgust_ros.simulation import GUST_QUANTITY
 
-    rec = stream['rec']
+    rec, ros = stream['rec'], stream['ros']
     assert f"{stream['plant']} plant" in stream['proc'].log()
-    assert wait_until(lambda: len(rec['loads']) >= N_COMPARE and len(rec['odom']) >= N_COMPARE, 30)
+    assert wait_until(lambda: all(len(rec[k]) >= N_COMPARE for k in ('odom', 'loads', 'gust', 'clock')), 30)
+    with ros.lock:
+        got = {k: list(rec[k]) for k in ('odom', 'loads', 'gust', 'clock')}
+    dt_ns = int(round(DT_S * 1e9))
+    expected = [k * dt_ns for k in range(N_COMPARE)]
+    # every step once, in order, on each topic (reliable, deep queue: nothing lost): the k-th message
+    # of each topic is step k, and the three carry the same stamp, that step's /clock
+    stamps = {k: [stamp_ns(m.header.stamp) for _, m in got[k][:N_COMPARE]] for k in ('odom', 'loads', 'gust')}
+    for topic, s in stamps.items():
+        assert s == expected, (topic, s[:5])
+    clocks = {stamp_ns(m.clock) for _, m in got['clock']}
+    assert set(expected) <= clocks
+    # how often a step's odom arrived before its loads (why a controller must pair by stamp)
+    arrival = {k: {stamp_ns(m.header.stamp): t for t, m in got[k]} for k in ('odom', 'loads')}
+    early = sum(arrival['odom'][t] < arrival['loads'][t] for t in expected)
+    print(f"\n{stream['plant']} plant: odom before its loads in {early} of {N_COMPARE} steps")
+    odom = _by_stamp(got['odom'], lambda m: stamp_ns(m.header.stamp))
+    loads = _by_stamp(got['loads'], lambda m: stamp_ns(m.header.stamp))
+    gusts = _by_stamp(got['gust'], lambda m: stamp_ns(m.header.stamp))
     ref = stream['ref']
     ref.reset()
-    loads = [m for _, m in rec['loads'][:N_COMPARE]]
-    gusts = [m for _, m in rec['gust'][:N_COMPARE]]
-    odoms = [m for _, m in rec['odom'][:N_COMPARE]]
-    for k in range(N_COMPARE):
+    lay = ref.description.outputs
+    nodes = np.array([int(n.split('@')[1][:-1]) - 1 for n in lay.load_names[:lay.n_sides]])
+    for k, t in enumerate(expected):
         snap = ref.step()
-        np.testing.assert_allclose(loads_from_msg(loads[k]), snap.loads.T, rtol=1e-10, atol=1e-8,
+        assert loads[t].header.frame_id == gusts[t].header.frame_id == 'odom'
+        np.testing.assert_allclose(loads_from_cloud(loads[t]), snap.loads.T, rtol=1e-10, atol=1e-8,
                                    err_msg=f'loads at step {k}')
-        np.testing.assert_allclose(np.asarray(gusts[k].data), snap.gust_mps, rtol=1e-12, atol=1e-12)
-        o = odoms[k]
-        assert o.header.stamp.sec * 10 ** 9 + o.header.stamp.nanosec == k * 10 ** 7
-        tw = o.twist.twist
+        pts = cloud_array(loads[t])
+        wing = snap.shape_m + snap.position_m
+        np.testing.assert_allclose(np.stack([pts['x'], pts['y'], pts['z']], -1), wing[nodes], rtol=1e-6, atol=1e-5,
+                                   err_msg=f'load stations at step {k}')
+        g = cloud_array(gusts[t])
+        np.testing.assert_allclose(g[GUST_QUANTITY], snap.gust_mps, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(np.stack([g['x'], g['y'], g['z']], -1), 0.5 * (wing[:-1] + wing[1:]), rtol=1e-6,
+                                   atol=1e-5, err_msg=f'strip centres at step {k}')
+        tw = odom[t].twist.twist
         np.testing.assert_allclose([tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.x, tw.angular.y, tw.angular.z],
                                    snap.rigid[:6], rtol=1e-10, atol=1e-10)
-        p = o.pose.pose.position
+        p = odom[t].pose.pose.position
         np.testing.assert_allclose([p.x, p.y, p.z], snap.position_m, rtol=1e-10, atol=1e-9)
 
 
 @timeout(30)
 def test_every_topic_has_the_documented_type_and_layout(stream):
-    from flexgust_ros.ros.conversions import STATIONS_COLUMN_LABEL
+    from sensor_msgs.msg import PointField
     from visualization_msgs.msg import Marker
+
+    from flexgust_ros.ros.conversions import GUST_FIELDS, LOAD_FIELDS, cloud_array, station_rows
 
     ros, rec, ref = stream['ros'], stream['rec'], stream['ref']
     assert wait_until(lambda: rec['markers'] and rec['diag'], 10)
@@ -144,17 +178,18 @@ def test_every_topic_has_the_documented_type_and_layout(stream):
     lay = ref.description.outputs
     n_sides = lay.n_sides
     loads = rec['loads'][-1][1]
-    assert [(d.label, d.size, d.stride) for d in loads.layout.dim] == [('station', n_sides, 4 * n_sides),
-                                                                       ('M1,M2,M3,F3', 4, 4)]
-    assert loads.layout.data_offset == 0 and len(loads.data) == 4 * n_sides
-    st = rec['stations'][-1][1]
-    assert [(d.label, d.size) for d in st.layout.dim] == [('station', n_sides), (STATIONS_COLUMN_LABEL, 4)]
-    table = np.asarray(st.data).reshape(n_sides, 4)
+    assert [f.name for f in loads.fields] == [n for n, _ in LOAD_FIELDS] == ['x', 'y', 'z', 'beam_station_m', 'M1',
+                                                                             'M2', 'M3', 'F3', 'node', 'side']
+    assert {f.name: f.datatype for f in loads.fields}['M2'] == PointField.FLOAT64
+    assert (loads.height, loads.width, loads.point_step, len(loads.data)) == (1, n_sides, 56, 56 * n_sides)
+    assert loads.header.frame_id == 'odom'
+    pts = cloud_array(loads)
     mid = lay.load_names.index('M2@16r') - n_sides
-    assert tuple(table[mid, :2]) == (16, 1)  # node 16, right side
-    np.testing.assert_allclose(table[:, 2], lay.load_station_m)
+    assert station_rows(pts, 16, 1).tolist() == [mid] == [30]  # node 16, right side
+    np.testing.assert_allclose(pts['beam_station_m'], lay.load_station_m, rtol=1e-6)
     gust = rec['gust'][-1][1]
-    assert [(d.label, d.size) for d in gust.layout.dim] == [('strip', 30)]
+    assert [f.name for f in gust.fields] == [n for n, _ in GUST_FIELDS] and gust.width == 30
+    assert '/wing/stations' not in types  # the station layout is in the loads cloud
     odom = rec['odom'][-1][1]
     assert (odom.header.frame_id, odom.child_frame_id) == ('odom', 'base_link')
     q = odom.pose.pose.orientation
@@ -424,7 +459,7 @@ def test_retrim_applies_changed_parameters_while_the_stream_goes_on(stream):
     assert max(gaps) < 0.5, f'longest gap {max(gaps):.3f} s at {at:.2f} s of a {t1 - t0:.1f} s retrim'
     assert wait_until(lambda: rec['trim'][-1][1].position[0] != old_flap, 5)
     from flexgust_ros.config import load_aircraft
-    from flexgust_ros.ros.conversions import loads_from_msg, stamp_ns
+    from flexgust_ros.ros.conversions import loads_from_cloud, stamp_ns
     from flexgust_ros.simulation import (OperatingPoint, SimulationSettings, TurbulenceModel, TurbulenceSettings,
                                          build_simulator)
 
@@ -442,9 +477,11 @@ def test_retrim_applies_changed_parameters_while_the_stream_goes_on(stream):
     with ros.lock:
         odom, loads = list(rec['odom']), list(rec['loads'])
     start = next(i for i, (t, m) in enumerate(odom) if t >= t0 and stamp_ns(m.header.stamp) == 0)
+    first = next(i for i, (t, m) in enumerate(loads) if t >= t0 and stamp_ns(m.header.stamp) == 0)
     for k in range(n):
         assert stamp_ns(odom[start + k][1].header.stamp) == k * int(DT_S * 1e9)
-        np.testing.assert_allclose(loads_from_msg(loads[start + k][1]), ref.step().loads.T, rtol=1e-10, atol=1e-8,
+        assert stamp_ns(loads[first + k][1].header.stamp) == k * int(DT_S * 1e9)  # the new trim's step k
+        np.testing.assert_allclose(loads_from_cloud(loads[first + k][1]), ref.step().loads.T, rtol=1e-10, atol=1e-8,
                                    err_msg=f'loads at step {k} after the retrim')
     assert _wait_diag(rec, lambda d: d['pending_retrim'] == 'none', 5)
     doc = json.loads(ros.call(ifc.SRV_COMPUTE_RMS, timeout=100).message)

@@ -169,3 +169,59 @@ def test_gla_law_acts_on_the_perturbation_and_respects_its_authority():
     assert u == -0.05  # clipped
     law.reset()
     assert law.update(-1e6, 0.0) == 0.0
+
+
+def test_gla_controller_pairs_odom_and_loads_by_stamp(domain_id):
+    """The controller node in this process, its callbacks fed in the orders a subscriber can see:
+    each answer carries a stamp of a step it holds both messages of and uses that step's load; a
+    step whose loads never come is not answered (counted and logged), never answered with the
+    previous loads; after a reset (stamps back) the filters restart."""
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import JointState
+
+    from flexgust_ros.ros import conversions as cv
+    from flexgust_ros.ros.gla_controller import GlaController
+
+    names = [f'M1@{n}{s}' for n in range(1, 32) for s in 'lr'][1:-1]
+    cloud = cv.LoadCloud(names, np.linspace(0.0, 72.0, 60))
+    row = cv.station_rows(cloud.points, 16, 1)[0]
+    shape = np.zeros((31, 3))
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    try:
+        node = GlaController(context=ctx)
+        sent = []
+        node._pub.publish = lambda m: sent.append((cv.stamp_ns(m.header.stamp), dict(zip(m.name, m.position))))
+        seen = []
+        node._law.update = lambda load, t_s: seen.append((round(t_s * 1e9), load)) or 0.0
+        node._on_trim(JointState(name=['flap_left_outer', 'flap_right_outer'], position=[0.09, 0.09]))
+
+        def loads(t_ns, m2):
+            m = np.zeros((4, 60))
+            m[1, row] = m2
+            return cloud.fill(m, shape, cv.time_msg(t_ns))
+
+        def odom(t_ns):
+            o = Odometry()
+            o.header.stamp = cv.time_msg(t_ns)
+            return o
+
+        node._on_loads(loads(0, -9000.0))
+        node._on_odom(odom(0))  # in publishing order
+        node._on_odom(odom(10))  # odom before its loads
+        assert [t for t, _ in sent] == [0]
+        node._on_loads(loads(10, -9010.0))
+        node._on_odom(odom(20))  # its loads are lost
+        node._on_loads(loads(30, -9030.0))
+        node._on_odom(odom(30))
+        assert [t for t, _ in sent] == [0, 10, 30] and seen == [(0, -9000.0), (10, -9010.0), (30, -9030.0)]
+        assert node.pairing.unpaired == {'odom': 1, 'loads': 0}
+        node._on_loads(loads(0, -8000.0))  # reset: time back to 0
+        reset = []
+        node._law.reset = lambda: reset.append(True)
+        node._on_odom(odom(0))
+        assert sent[-1][0] == 0 and seen[-1] == (0, -8000.0) and reset == [True]
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
