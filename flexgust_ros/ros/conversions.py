@@ -183,6 +183,18 @@ def strip_centres(points):
     return 0.5 * (points[:-1] + points[1:])
 
 
+def field_block(points, names):
+    """A writable (n_points, len(names)) view of the consecutive fields ``names`` (one type, no gap)
+    of the structured array ``points``: the fields of every point filled by one assignment."""
+    fields = points.dtype.fields
+    t, first = fields[names[0]][:2]
+    for i, name in enumerate(names):
+        if fields[name][0] != t or fields[name][1] != first + i * t.itemsize:
+            raise ValueError(f'fields {names} are not consecutive fields of one type')
+    return np.ndarray((points.size, len(names)), dtype=t, buffer=points, offset=first,
+                      strides=(points.dtype.itemsize, t.itemsize))
+
+
 class LoadCloud:
     """``wing/loads``: allocated once from the simulator's output layout, refilled every step.
 
@@ -199,22 +211,21 @@ class LoadCloud:
 
     def __init__(self, load_names, load_station_m):
         parsed = [parse_load_name(n) for n in load_names]
-        self.node_index = np.array([node - 1 for _, node, _ in parsed])  # 0-based row of shape_m
+        self.node_index = np.array([node - 1 for _, node, _ in parsed], dtype=np.intp)  # row of shape_m
         self.points = np.zeros(len(parsed), dtype=self.dtype)
         self.points['node'] = [node for _, node, _ in parsed]
         self.points['side'] = [side for _, _, side in parsed]
         self.points['beam_station_m'] = load_station_m
+        self._xyz = field_block(self.points, ('x', 'y', 'z'))
+        self._loads = field_block(self.points, LOAD_QUANTITIES)
         self.msg = cloud_msg(self.dtype, len(parsed), ODOM_FRAME)
 
     def fill(self, loads, points_m, stamp):
         """``loads`` (4, n_sides) [N m, N], the wing's nodes ``points_m`` (n_nodes, 3) in ``odom``."""
-        p = self.points
-        xyz = points_m[self.node_index]
-        p['x'], p['y'], p['z'] = xyz[:, 0], xyz[:, 1], xyz[:, 2]
-        for q, row in zip(LOAD_QUANTITIES, loads):
-            p[q] = row
+        self._xyz[:] = points_m[self.node_index]
+        self._loads[:] = loads.T
         self.msg.header.stamp = stamp
-        self.msg.data = p.tobytes()
+        self.msg.data = self.points.tobytes()
         return self.msg
 
 
@@ -225,16 +236,16 @@ class GustCloud:
 
     def __init__(self, n_strips):
         self.points = np.zeros(int(n_strips), dtype=self.dtype)
+        self._xyz = field_block(self.points, ('x', 'y', 'z'))
+        self._w = field_block(self.points, (GUST_QUANTITY,))[:, 0]
         self.msg = cloud_msg(self.dtype, n_strips, ODOM_FRAME)
 
     def fill(self, gust_mps, points_m, stamp):
         """``gust_mps`` (n_strips,) [m/s], the wing's nodes ``points_m`` (n_nodes, 3) in ``odom``."""
-        p = self.points
-        c = strip_centres(points_m)
-        p['x'], p['y'], p['z'] = c[:, 0], c[:, 1], c[:, 2]
-        p[GUST_QUANTITY] = gust_mps
+        self._xyz[:] = strip_centres(points_m)
+        self._w[:] = gust_mps
         self.msg.header.stamp = stamp
-        self.msg.data = p.tobytes()
+        self.msg.data = self.points.tobytes()
         return self.msg
 
 

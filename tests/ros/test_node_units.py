@@ -85,6 +85,8 @@ def test_loads_cloud_round_trip_values_labels_and_positions():
     np.testing.assert_array_equal(cv.loads_from_cloud(msg2), loads.T + 1.0)
     with pytest.raises(ValueError):
         cv.parse_load_name('vz@3')
+    with pytest.raises(ValueError):  # the one-assignment views need consecutive fields of one type
+        cv.field_block(cloud.points, ('z', 'M1'))
 
 
 def test_gust_cloud_round_trip_and_strip_centres():
