@@ -35,9 +35,10 @@ setup(
         'scipy',
         'pyyaml',
         'rerun-sdk==0.41.0',
+        # result files (flexgust simulate --out): Arrow IPC streams; rerun-sdk needs pyarrow >= 18 too
+        'pyarrow>=18',
         'numba',
         'dask[distributed]',
-        'pyarrow',
     ],
     # Not tests_require: current setuptools ignores it, and `colcon test` then runs 0 tests.
     extras_require={

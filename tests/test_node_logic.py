@@ -1,6 +1,7 @@
 """The plain-Python parts of the simulator node, without ROS: command validation and storage, the
 warning throttle, the lockstep protocol, the /diagnostics status, the compute_rms statistics and the
-window statistics (flexgust_ros.ros.commands, .lockstep, .diagnostics, .rms, .timing, and the
+window statistics, the record of a failed step, the controller's pairing of messages by stamp
+(flexgust_ros.ros.commands, .lockstep, .diagnostics, .rms, .timing, .session, .pairing, and the
 simulation package's BatchRms).  None of these modules imports rclpy or a message package
 (tests/test_import_boundaries.py checks it in a fresh interpreter)."""
 from __future__ import annotations
@@ -14,8 +15,11 @@ import pytest
 
 from flexgust_ros.ros.commands import (CommandInput, CommandRejected, CommandState, WarnThrottle, parse_array_command,
                                        parse_joint_command, parse_thrust_command)
-from flexgust_ros.ros.diagnostics import ERROR, OK, WARN, Problems, level_and_message
+from flexgust_ros.errors import FlexgustError, OutOfRangeError
+from flexgust_ros.ros.diagnostics import ERROR, OK, WARN, Problems, level_and_message, state_text
 from flexgust_ros.ros.lockstep import IGNORED, KEPT, LOST, MISMATCH, RELEASE, SETTLE_S, STEP, Lockstep
+from flexgust_ros.ros.pairing import StampPairing
+from flexgust_ros.ros.session import StepFailure
 from flexgust_ros.ros.timing import WindowStats
 from flexgust_ros.simulation import BatchRms
 
@@ -185,6 +189,28 @@ def test_problems_since_the_last_report_and_the_status_level():
     assert level_and_message(False, {}, 'running') == (ERROR, 'unstable trim')
 
 
+def test_a_failed_step_is_named_with_its_first_line_and_time_and_makes_the_status_an_error():
+    """A step that raised: its class, the first line of its message and the time of the last good
+    state (the error's own time_s when it has one, else the start of the step); the status then says
+    'failed' (after 'finished' and a busy job, before 'paused') with level ERROR and the cause,
+    whether or not the trim is stable."""
+    exc = OutOfRangeError('t = 2.66 s: the angle of attack of strip 30 reaches 20.4 deg\nmore detail', 2.65,
+                          'angle_of_attack_rad', 'strip 30', 0.356, 0.349)
+    f = StepFailure.of(exc, 9.99, True)
+    assert (f.kind, f.time_s, f.published) == ('OutOfRangeError', 2.65, True)
+    assert f.first_line == 't = 2.66 s: the angle of attack of strip 30 reaches 20.4 deg'
+    assert f.text() == 'OutOfRangeError in the step from t = 2.65 s: ' + f.first_line
+    g = StepFailure.of(FlexgustError('no time here'), 1.25, False)  # no time_s attribute: the step's start
+    assert (g.time_s, g.first_line, g.published) == (1.25, 'no time here', False)
+    for stable in (True, False):
+        level, message = level_and_message(stable, {'not_finite': 2}, 'failed', f)
+        assert level == ERROR and message == 'stepping stopped: ' + f.text()
+    assert state_text(finished=False, busy=None, paused=True, waiting=True, failed=True) == 'failed'
+    assert state_text(finished=False, busy='resetting', paused=False, waiting=False, failed=True) == 'resetting'
+    assert state_text(finished=True, busy=None, paused=False, waiting=False, failed=True) == 'finished'
+    assert state_text(finished=False, busy=None, paused=True, waiting=False) == 'paused'
+
+
 def test_window_stats_rates_and_lockstep_waits():
     w = WindowStats()
     w.reset(100.0, 0)
@@ -197,12 +223,23 @@ def test_window_stats_rates_and_lockstep_waits():
     assert v['steps_per_s'] == pytest.approx(4 / 0.05)
     assert v['real_time_factor'] == pytest.approx(0.04 / 0.05)
     assert v['step_time_mean_ms'] == pytest.approx(2.0) and v['step_time_max_ms'] == pytest.approx(2.0)
+    assert v['step_time_p99_ms'] == pytest.approx(2.0)
     assert v['step_period_jitter_p99_ms'] == pytest.approx(0.0, abs=1e-9)
+    assert v['step_period_max_ms'] == pytest.approx(10.0)
     lv = w.lockstep_values()
     assert lv['lockstep_waits'] == 2 and lv['lockstep_wait_mean_ms'] == pytest.approx(3.0)
     assert 'step_period_jitter_p99_ms' not in w.values(now=100.05, t_ns=0, nominal_period_s=None)
+    w.reset(150.0, 0, keep_last_start=True)  # a reset or retrim: the gap to the next step is a period
+    w.step_started(150.5, record_period=True)
+    assert list(w.periods) == [pytest.approx(150.5 - 100.03)]
     w.reset(200.0, 40_000_000)
-    assert w.steps == 0 and not w.periods and w.last_start is None
+    assert w.steps == 0 and not w.periods and not w.step_times and w.last_start is None
+    # the p99 of the step time sees three slow steps in two hundred, the mean hardly
+    for i in range(200):
+        w.step_started(200.0 + 0.01 * i, record_period=True)
+        w.step_done(0.009 if i % 70 == 0 else 0.001)
+    v = w.values(now=202.0, t_ns=40_000_000 + 200 * 10_000_000, nominal_period_s=0.01)
+    assert v['step_time_p99_ms'] == pytest.approx(9.0) and v['step_time_mean_ms'] < 1.2
 
 
 # ------------------------------------------------------------------------------ statistics
@@ -306,3 +343,77 @@ def test_compute_rms_document_puts_the_time_domain_rms_beside_the_prediction():
         assert e['ratio_standard_error'] > 0
     ok, doc = rms_document({'steps': 100}, (False, ValueError('no prediction')), td, stable)
     assert not ok and doc == {'steps': 100, 'error': 'no prediction'}
+
+
+# ---------------------------------------------------------------------------------------------
+# the controller's pairing of odom and wing/loads by stamp
+# ---------------------------------------------------------------------------------------------
+
+def test_pairing_hands_out_each_step_once_whichever_topic_comes_first():
+    p = StampPairing(('odom', 'loads'))
+    assert p.add('loads', 0, 'L0') is None
+    pair = p.add('odom', 0)
+    assert (pair.t_ns, pair.values, pair.restarted) == (0, {'odom': None, 'loads': 'L0'}, False)
+    assert p.add('odom', 10) is None  # odom of step 1 first (one run in four from another process)
+    pair = p.add('loads', 10, 'L1')
+    assert (pair.t_ns, pair.values['loads']) == (10, 'L1')
+    assert p.add('odom', 10) is None and p.duplicates['odom'] == 1  # a repeat: not answered twice
+    assert (p.paired, p.n_unpaired) == (2, 0)
+
+
+def test_pairing_never_uses_a_stale_partner_and_counts_what_it_drops():
+    """A lost wing/loads leaves its odom unanswered (counted), and the next step pairs with its own
+    loads, not with the previous ones."""
+    p = StampPairing(('odom', 'loads'))
+    assert p.add('loads', 0, 'L0') is None and p.add('odom', 0).values['loads'] == 'L0'
+    assert p.add('odom', 10) is None  # its loads are lost
+    assert p.add('loads', 20, 'L2') is None
+    pair = p.add('odom', 20)
+    assert pair.t_ns == 20 and pair.values['loads'] == 'L2'
+    assert p.unpaired == {'odom': 1, 'loads': 0} and p.text() == 'paired 2, unpaired odom 1 loads 0'
+    # loads without their odom: dropped at the next pair
+    assert p.add('loads', 30, 'L3') is None and p.add('loads', 40, 'L4') is None
+    assert p.add('odom', 40).values['loads'] == 'L4' and p.unpaired['loads'] == 1
+    # a stream that runs ahead holds at most `keep` messages
+    q = StampPairing(('odom', 'loads'), keep=3)
+    for k in range(5):
+        assert q.add('loads', k, k) is None
+    assert q.unpaired['loads'] == 2 and q.add('odom', 1) is None and q.add('odom', 4).values['loads'] == 4
+
+
+def test_pairing_across_a_reset_pairs_only_messages_of_the_same_run():
+    """After a reset (time back to 0), a message of the old run never pairs with one of the new
+    run, whichever topic sees the reset first; the first pair of the new run says so."""
+    p = StampPairing(('odom', 'loads'))
+    for k in range(3):
+        p.add('loads', 10 * k, f'old{k}')
+        assert p.add('odom', 10 * k).values['loads'] == f'old{k}'
+    assert p.add('loads', 30, 'old3') is None  # published before the pause; its odom is lost
+    assert p.add('loads', 0, 'new0') is None  # the new run's loads see the reset first
+    assert p.add('loads', 10, 'new1') is None
+    pair = p.add('odom', 0)
+    assert (pair.t_ns, pair.values['loads'], pair.restarted) == (0, 'new0', True)
+    assert p.add('odom', 10).values['loads'] == 'new1'
+    assert p.unpaired == {'odom': 0, 'loads': 1}  # old3
+    # the old run's odom of 20 (its loads lost) must not pair with the new run's loads of 20
+    p = StampPairing(('odom', 'loads'))
+    for k in range(2):
+        p.add('odom', 10 * k)
+        p.add('loads', 10 * k, f'old{k}')
+    assert p.add('odom', 20) is None
+    for k in range(3):
+        assert p.add('loads', 10 * k, f'new{k}') is None
+    pair = p.add('odom', 0)
+    assert (pair.values['loads'], pair.restarted) == ('new0', True)
+    assert [p.add('odom', t).values['loads'] for t in (10, 20)] == ['new1', 'new2']
+    assert p.unpaired == {'odom': 1, 'loads': 0}
+    # a late message of the old run still pairs within its run, after the other topic saw the reset
+    p = StampPairing(('odom', 'loads'))
+    p.add('loads', 0, 'old0')
+    p.add('odom', 0)
+    assert p.add('odom', 10) is None and p.add('odom', 0) is None  # the reset seen on odom first
+    assert p.add('loads', 10, 'old1').values['loads'] == 'old1'
+    pair = p.add('loads', 0, 'new0')
+    assert (pair.values['loads'], pair.restarted) == ('new0', True)
+    with pytest.raises(ValueError):
+        StampPairing(('odom',))
