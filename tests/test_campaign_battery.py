@@ -1,6 +1,6 @@
 """The controller battery without ROS: its part of the campaign file, its cases, the rows computed
 from recorded runs, the summary, and the process-group hygiene of its children.  The real battery
-(nodes in lockstep on Dask) is tests/ros/test_campaign_battery.py."""
+(nodes in lockstep on Dask) is tests/ros/test_battery_campaign_ros.py."""
 
 from __future__ import annotations
 

@@ -303,7 +303,7 @@ BATTERY_ALIASES = {"midspan_bending_moment": "M2", "midspan_shear": "F3", "midsp
 
 def battery_station(name, stations):
     """(canonical name, row in wing/loads, quantity column) of a battery output, from the node's
-    ``wing/stations`` table (node, side, ...); ``InputError`` when the aircraft has no such station."""
+    (node, side) of each ``wing/loads`` point; ``InputError`` when the aircraft has no such station."""
     from ..errors import InputError
 
     table, columns = stations

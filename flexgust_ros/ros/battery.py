@@ -56,7 +56,7 @@ DOMAINS = tuple(range(215, 233))
 PROBE_S = 0.5
 #: where the domain locks live (one file per domain, flock: released when the process dies)
 LOCK_DIR = Path(tempfile.gettempdir()) / 'flexgust_ros_dds_domains'
-#: [s] after the controller shows up in the graph: for the latched trim and stations to reach it and
+#: [s] after the controller shows up in the graph: for the latched trim to reach it and
 #: for its odom subscription to match the simulator's writer (a state sent before that is lost and
 #: costs one lockstep timeout; 0.5 s, the demo's wait, was seen to be too short at a load of 7 on 2 cores)
 LATCH_S = 1.0
@@ -143,17 +143,16 @@ def _take(link, end_ns, dt_ns, title):
     with link.lock:
         loads, gusts, samples = list(link.loads), list(link.gusts), list(link.samples)
         names = list(link.names or [])
-    # the stamps of control_surfaces/state (wing/loads and gust/velocity have no header: the k-th
-    # message of each is step k, complete when every stamp from 0 arrived, in order)
+    # every stamp from 0 in order on each topic, else samples were lost
     stamps = np.array([t for t, _ in samples], dtype=np.int64)
     n = int(np.count_nonzero(stamps < end_ns))
     expected = np.arange(n, dtype=np.int64) * dt_ns
-    if n < 2 or not np.array_equal(stamps[:n], expected):
-        raise BatteryError(f'{title} run: control_surfaces/state stamps are not the steps 0..{n - 1} (samples lost)')
-    if len(loads) < n or len(gusts) < n:
-        raise BatteryError(f'{title} run: lost samples (control_surfaces/state {n}, wing/loads {len(loads)}, '
-                           f'gust/velocity {len(gusts)} of {n} steps)')
-    return {'t_s': expected / _NS, 'loads': np.array(loads[:n]), 'gust': np.array(gusts[:n]),
+    for topic, rec in ((ifc.SURFACE_STATE.name, samples), (ifc.LOADS.name, loads), (ifc.GUST.name, gusts)):
+        got = np.array([t for t, _ in rec[:n]], dtype=np.int64)
+        if n < 2 or not np.array_equal(got, expected):
+            raise BatteryError(f'{title} run: {topic} stamps are not the steps 0..{n - 1} (samples lost)')
+    return {'t_s': expected / _NS, 'loads': np.array([v for _, v in loads[:n]]),
+            'gust': np.array([v for _, v in gusts[:n]]),
             'surfaces': np.array([pos for _, pos in samples[:n]]), 'surface_names': names}
 
 
@@ -179,7 +178,7 @@ def fly_scenario(key, sim_params, controller, duration_s, timeout_s, *, cwd=None
     dict
         ``open`` and ``closed``: {``t_s``, ``loads``, ``gust``, ``surfaces``, ``surface_names``,
         ``lockstep_timeouts``, ``lockstep_stamp_mismatch``, ``commands_accepted``, ``steps``,
-        ``wall_s``}; ``stations`` (table, column names) of ``wing/stations``, ``trim`` (surface ->
+        ``wall_s``}; ``stations`` (table, column names: node, side of each ``wing/loads`` point), ``trim`` (surface ->
         rad), ``dt_s``, ``domain``.
 
     Raises
@@ -208,13 +207,13 @@ def fly_scenario(key, sim_params, controller, duration_s, timeout_s, *, cwd=None
         link.relay(True)  # the controller's commands reach the node through the recorder
         run = Run('case', 'closed-loop', claim.domain, link, params, argv + list(RELAY_ARGS), log_dir, None,
                   own_group=True, cwd=cwd)
-        _wait(lambda: link.trim is not None and link.stations is not None and link.pause_ready(), deadline,
-              run.alive, 'the simulator was not ready')
+        _wait(lambda: link.trim is not None and link.pause_ready(), deadline, run.alive,
+              'the simulator was not ready')
         say(f'simulator ready ({time.monotonic() - t_start:.1f} s)')
         dt_s = float(sim_params.get('dt_s', 0.01))
         dt_ns = int(round(dt_s * _NS))
         end_ns = int(round(duration_s * _NS))
-        out = {'stations': link.stations, 'trim': dict(link.trim), 'dt_s': dt_s, 'domain': claim.domain}
+        out = {'trim': dict(link.trim), 'dt_s': dt_s, 'domain': claim.domain}
         # closed loop: the controller connected (publishing to the relay, a subscriber on odom)
         _wait(lambda: link.relaying() and link.node.count_subscribers(ifc.ODOM.name) > 0, deadline, run.alive,
               f'the controller did not connect (a publisher on {ifc.COMMAND.name}, remapped to '
@@ -223,6 +222,7 @@ def fly_scenario(key, sim_params, controller, duration_s, timeout_s, *, cwd=None
         say(f'closed loop ({time.monotonic() - t_start:.1f} s)')
         res = run.fly(duration_s, deadline, say, rms=False)
         out['closed'] = {**_take(link, end_ns, dt_ns, 'closed-loop'), **_counters(res, None)}
+        out['stations'] = link.stations  # (node, side) of each wing/loads point
         # open loop on the same seed: the controller stopped, the node reset to t = 0 (trim), the
         # driver answers every state with trim
         rc = run.gla.stop(timeout=STOP_TIMEOUT_S)

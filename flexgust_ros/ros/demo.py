@@ -134,24 +134,19 @@ class Link:
                                       else ifc.CONSUMER_QOS.profile(depth=100))
         self.node.create_subscription(JointState, ifc.SURFACE_TRIM.name, self._on_trim, ifc.LATCHED_QOS.profile())
         self.node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS.name, self._on_diag, ifc.STATE_QOS.profile())
-        # the controller battery (``record``): wing/loads and gust/velocity of every step, subscribed
-        # reliably with a deep queue (a recorder that needs every sample: docs/ros-interface.md#topics);
-        # the stamps are those of control_surfaces/state, the arrays come in step order
-        # (docs/ros-interface.md#step-order)
+        # the controller battery (``record``): wing/loads and gust/velocity of every step (stamped
+        # clouds), subscribed reliably with a deep queue (a recorder that needs every sample:
+        # docs/ros-interface.md#topics)
         self.loads, self.gusts, self.stations = [], [], None
         self._answer_pub = self._answer_sub = None
         self._relay_pub = self._relay_sub = None
         self._pending = None  # (stamp_ns, JointState) held until its step is recorded
         self._JointState = JointState
         if record:
-            from std_msgs.msg import Float64MultiArray
-
             # (no odom subscription: the simulator takes a subscriber on odom for a controller)
             deep = ifc.STATE_QOS.profile(depth=1000)
-            self.node.create_subscription(Float64MultiArray, ifc.LOADS.name, self._on_loads, deep)
-            self.node.create_subscription(Float64MultiArray, ifc.GUST.name, self._on_gust, deep)
-            self.node.create_subscription(Float64MultiArray, ifc.STATIONS.name, self._on_stations,
-                                          ifc.LATCHED_QOS.profile())
+            self.node.create_subscription(ifc.LOADS.type_class(), ifc.LOADS.name, self._on_loads, deep)
+            self.node.create_subscription(ifc.GUST.type_class(), ifc.GUST.name, self._on_gust, deep)
         self._thread = threading.Thread(target=self._spin, name=f'rclpy domain {domain}', daemon=True)
         self._thread.start()
 
@@ -179,17 +174,24 @@ class Link:
         self._release()
 
     def _on_loads(self, msg):
-        from .conversions import loads_from_msg
+        from .conversions import cloud_array, loads_from_cloud
 
+        t_ns = msg.header.stamp.sec * _NS + msg.header.stamp.nanosec
         with self.lock:
+            if self.stations is None:  # the station of each point: constant fields of the cloud
+                pts = cloud_array(msg)
+                self.stations = (np.column_stack([pts['node'], pts['side']]).astype(float), ['node', 'side'])
             if self.end_ns is not None:
-                self.loads.append(loads_from_msg(msg).copy())
+                self.loads.append((t_ns, loads_from_cloud(msg)))
         self._release()
 
     def _on_gust(self, msg):
+        from .conversions import GUST_QUANTITY, cloud_array
+
+        t_ns = msg.header.stamp.sec * _NS + msg.header.stamp.nanosec
         with self.lock:
             if self.end_ns is not None:
-                self.gusts.append(np.array(msg.data, dtype=float))
+                self.gusts.append((t_ns, cloud_array(msg)[GUST_QUANTITY].astype(float)))
         self._release()
 
     def _release(self):
@@ -236,10 +238,49 @@ class Link:
         return (self._relay_pub is not None and self._relay_pub.get_subscription_count() > 0
                 and self._relay_sub.get_publisher_count() > 0)
 
-    def _on_stations(self, msg):
-        d0, d1 = msg.layout.dim[0].size, msg.layout.dim[1].size
+    def _release(self):
+        """Send the held answer once its step is recorded (state, loads and gust of every step up to
+        its stamp): the simulator waits for it, so a recorder that falls behind loses nothing."""
         with self.lock:
-            self.stations = (np.array(msg.data, dtype=float).reshape(d0, d1), msg.layout.dim[1].label.split(','))
+            pending = self._pending
+            if pending is None or self._forward_pub is None:
+                return
+            n = len(self.samples)
+            if not (n and self.samples[-1][0] >= pending[0] and len(self.loads) >= n and len(self.gusts) >= n):
+                return
+            self._pending = None
+        self._forward_pub.publish(pending[1])
+
+    @property
+    def _forward_pub(self):
+        return self._answer_pub if self._answer_pub is not None else self._relay_pub
+
+    def _hold(self, msg):
+        with self.lock:
+            self._pending = (msg.header.stamp.sec * _NS + msg.header.stamp.nanosec, msg)
+        self._release()
+
+    def _on_relay(self, msg):
+        """Closed loop of the battery: the controller's answer (remapped to BATTERY_RELAY), forwarded."""
+        self._hold(msg)
+
+    def relay(self, on):
+        """Forward the controller's commands from BATTERY_RELAY to the simulator (``on``), each once
+        the step it answers is recorded; or stop."""
+        if on and self._relay_pub is None:
+            self._relay_pub = self.node.create_publisher(self._JointState, ifc.COMMAND.name, ifc.COMMAND_QOS.profile())
+            self._relay_sub = self.node.create_subscription(self._JointState, ifc.BATTERY_RELAY.name, self._on_relay,
+                                                            ifc.COMMAND_QOS.profile(depth=100))
+        elif not on and self._relay_pub is not None:
+            self.node.destroy_subscription(self._relay_sub)
+            self.node.destroy_publisher(self._relay_pub)
+            self._relay_pub = self._relay_sub = None
+            self._pending = None
+
+    def relaying(self):
+        """The controller publishes to the relay and the relay is connected to the simulator."""
+        return (self._relay_pub is not None and self._relay_pub.get_subscription_count() > 0
+                and self._relay_sub.get_publisher_count() > 0)
 
     def _on_answer(self, msg):
         """Open loop of the battery: answer each state at once with an empty command stamped like it
