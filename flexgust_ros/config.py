@@ -399,15 +399,20 @@ def load_aircraft(path=None):
         Unreadable file, bad YAML, unknown/missing key, wrong type or unit, invalid value.
     """
     path = Path(path) if path is not None else default_aircraft_path()
+    return aircraft_from_dict(read_yaml(path, "aircraft"), source=str(path))
+
+
+def read_yaml(path, what):
+    """The parsed YAML of the ``what`` file at ``path`` (ConfigError if unreadable or not YAML)."""
+    path = Path(path)
     try:
         text = path.read_text()
     except OSError as exc:
-        raise ConfigError(f"cannot read aircraft file {str(path)!r}: {exc.strerror}") from None
+        raise ConfigError(f"cannot read {what} file {str(path)!r}: {exc.strerror}") from None
     try:
-        data = yaml.safe_load(text)
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    return aircraft_from_dict(data, source=str(path))
 
 
 def aircraft_from_dict(data, source="<dict>"):
@@ -415,13 +420,7 @@ def aircraft_from_dict(data, source="<dict>"):
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: expected a mapping at the top level, got {type(data).__name__}")
     data = dict(data)
-    system = data.pop("units", None)
-    if system not in UNIT_SYSTEMS:
-        raise ConfigError(f"{source}: key 'units' = {system!r}: expected one of {', '.join(UNIT_SYSTEMS)}")
-    try:
-        return _build(Aircraft, data, "", system)
-    except ConfigError as exc:
-        raise ConfigError(f"{source}: {exc}") from None
+    return build_from_mapping(Aircraft, data, data.pop("units", None), source)
 
 
 def _build(cls, data, path, system):

@@ -48,6 +48,14 @@ def _plt():
     return plt
 
 
+def _save(plt, fig, path):
+    """Lay out, write at the report's resolution and close ``fig``; its path."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def design_load_figures(table, directory, max_variants=4):
     plt = _plt()
     ok = table.filter(table.column("status").to_numpy(zero_copy_only=False) == "ok")
@@ -80,10 +88,7 @@ def design_load_figures(table, directory, max_variants=4):
         a2.set_xlabel("beam station from the left tip [m]")
         a2.set_ylabel("A ratio to the uniform gust [-]")
         a2.legend(fontsize=8)
-        path = directory / f"design_loads_span_{i}.png"
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        path = _save(plt, fig, directory / f"design_loads_span_{i}.png")
         written.append(path)
     return written
 
@@ -117,10 +122,7 @@ def discrete_gust_figures(table, envelope, directory):
         ax.legend(fontsize=8)
     fig.suptitle(f"Tuned 1-cos gusts, {_variant_label(variant0[0], variant0[1], math.nan)} "
                  "(x: stopped at the edge of the model's range)")
-    fig.tight_layout()
-    path = directory / "discrete_gust_peak_vs_gradient.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    path = _save(plt, fig, directory / "discrete_gust_peak_vs_gradient.png")
     written.append(path)
     if envelope is not None:
         q, st, mx, mn, tr, plant_e, me, ue = _cols(envelope, "quantity", "station_m", "max_si", "min_si", "trim_si",
@@ -136,10 +138,7 @@ def discrete_gust_figures(table, envelope, directory):
         ax.set_ylabel("M2 [N m]")
         ax.set_title("1-cos load envelope along the span (black: 1 g trim)")
         ax.legend(fontsize=8)
-        fig.tight_layout()
-        path = directory / "discrete_gust_envelope_span.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        path = _save(plt, fig, directory / "discrete_gust_envelope_span.png")
         written.append(path)
     return written
 
@@ -160,10 +159,7 @@ def monte_carlo_figure(rice, directory):
         ax.set_ylabel("crossings per record")
         ax.set_title(name)
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = directory / "monte_carlo_rice.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    path = _save(plt, fig, directory / "monte_carlo_rice.png")
     return [path]
 
 
@@ -189,10 +185,7 @@ def envelope_figure(table, boundary, directory):
     ax.set_ylabel("airspeed [ft/s]")
     ax.set_title("Trim and stability envelope")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = directory / "envelope_stability.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    path = _save(plt, fig, directory / "envelope_stability.png")
     return [path]
 
 
@@ -215,10 +208,7 @@ def battery_figure(summary, directory):
         ax.set_title(f"{title}, 1 - closed / open loop")
     axes[0].set_ylabel("[%]")
     axes[1].legend(fontsize=7)
-    fig.tight_layout()
-    path = directory / "controller_battery_reductions.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    path = _save(plt, fig, directory / "controller_battery_reductions.png")
     return [path]
 
 

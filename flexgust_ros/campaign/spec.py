@@ -23,11 +23,10 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
 
 from ..analysis.frequency import DEFAULT_PROJECTION, GustProjection
 from ..analysis.gust_models import GustModel, TurbulenceModel
-from ..config import build_from_mapping
+from ..config import build_from_mapping, read_yaml
 from ..errors import ConfigError
 from ..simulation.interface import RMS_OUTPUTS, PlantKind
 from ..units import FT_M
@@ -485,16 +484,7 @@ def campaign_from_dict(data, source="<dict>") -> Campaign:
 
 def load_campaign(path) -> Campaign:
     """Read and validate a campaign file (ConfigError naming the key for anything wrong)."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(f"cannot read campaign file {str(path)!r}: {exc.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    return campaign_from_dict(data, source=str(path))
+    return campaign_from_dict(read_yaml(path, "campaign"), source=str(path))
 
 
 # --------------------------------------------------------------------------------------------

@@ -238,50 +238,6 @@ class Link:
         return (self._relay_pub is not None and self._relay_pub.get_subscription_count() > 0
                 and self._relay_sub.get_publisher_count() > 0)
 
-    def _release(self):
-        """Send the held answer once its step is recorded (state, loads and gust of every step up to
-        its stamp): the simulator waits for it, so a recorder that falls behind loses nothing."""
-        with self.lock:
-            pending = self._pending
-            if pending is None or self._forward_pub is None:
-                return
-            n = len(self.samples)
-            if not (n and self.samples[-1][0] >= pending[0] and len(self.loads) >= n and len(self.gusts) >= n):
-                return
-            self._pending = None
-        self._forward_pub.publish(pending[1])
-
-    @property
-    def _forward_pub(self):
-        return self._answer_pub if self._answer_pub is not None else self._relay_pub
-
-    def _hold(self, msg):
-        with self.lock:
-            self._pending = (msg.header.stamp.sec * _NS + msg.header.stamp.nanosec, msg)
-        self._release()
-
-    def _on_relay(self, msg):
-        """Closed loop of the battery: the controller's answer (remapped to BATTERY_RELAY), forwarded."""
-        self._hold(msg)
-
-    def relay(self, on):
-        """Forward the controller's commands from BATTERY_RELAY to the simulator (``on``), each once
-        the step it answers is recorded; or stop."""
-        if on and self._relay_pub is None:
-            self._relay_pub = self.node.create_publisher(self._JointState, ifc.COMMAND.name, ifc.COMMAND_QOS.profile())
-            self._relay_sub = self.node.create_subscription(self._JointState, ifc.BATTERY_RELAY.name, self._on_relay,
-                                                            ifc.COMMAND_QOS.profile(depth=100))
-        elif not on and self._relay_pub is not None:
-            self.node.destroy_subscription(self._relay_sub)
-            self.node.destroy_publisher(self._relay_pub)
-            self._relay_pub = self._relay_sub = None
-            self._pending = None
-
-    def relaying(self):
-        """The controller publishes to the relay and the relay is connected to the simulator."""
-        return (self._relay_pub is not None and self._relay_pub.get_subscription_count() > 0
-                and self._relay_sub.get_publisher_count() > 0)
-
     def _on_answer(self, msg):
         """Open loop of the battery: answer each state at once with an empty command stamped like it
         (a valid lockstep answer that changes nothing: the trim deflections stay)."""
