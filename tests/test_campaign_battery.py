@@ -65,6 +65,14 @@ def test_scenarios_are_read_in_their_units_with_the_payload_as_the_case_variant(
     params = analyses.battery_node_parameters(cases[1])
     assert params["gust.seed"] == 7 and math.isclose(params["center_pod_kg"], 150 * LBM_KG)
     assert isinstance(params["lockstep_timeout_s"], float) and params["dt_s"] == 0.01
+    assert params["plant"] == "linear"  # the variants' default plant, passed to the node
+
+
+def test_every_plant_of_the_variants_flies_the_battery(tmp_path):
+    c = battery(tmp_path, f"scenarios: [{SCENARIO}]", "variants: {plant: [linear, nonlinear]}")
+    cases = spec.expand(c)["controller_battery"]
+    assert [analyses.battery_node_parameters(k)["plant"] for k in cases] == ["linear", "nonlinear"]
+    assert len({k.case_id for k in cases}) == 2
 
 
 @pytest.mark.parametrize("body, key", [

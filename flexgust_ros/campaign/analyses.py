@@ -396,10 +396,12 @@ def battery_scenario(case):
 
 
 def battery_node_parameters(case):
-    """The simulator node's parameters of a battery case: the scenario's gust, the variant's payload
-    and airspeed (the aircraft file's when not given), the battery's step and lockstep timeout."""
+    """The simulator node's parameters of a battery case: the scenario's gust, the variant's plant,
+    payload and airspeed (the aircraft file's when not given), the battery's step and lockstep timeout."""
     p, v = case.parameters, case.variant
     params = battery_scenario(case).node_parameters(p.dt_s)
+    if v.plant is not None:
+        params["plant"] = v.plant.value
     params["lockstep_timeout_s"] = float(p.lockstep_timeout_s)
     if v.aircraft_file is not None:
         params["aircraft_config"] = str(v.aircraft_file)

@@ -590,8 +590,8 @@ def battery_detail(sc: Scenario):
             "start_s": float(sc.start_s) if one_cos else nan, "seed": int(sc.seed)}
 
 
-#: the analyses marched in time (their variants include the plant)
-TIME_DOMAIN = ("discrete_gust", "monte_carlo")
+#: the analyses marched in time (their variants include the plant; the battery's is the node's ``plant``)
+TIME_DOMAIN = ("discrete_gust", "monte_carlo", "controller_battery")
 
 
 def expand(campaign: Campaign):
