@@ -16,7 +16,8 @@ from ..errors import InputError
 from .validate import integer, path_text
 
 NAME = "campaign"
-HELP = "run a load campaign (design loads, discrete gusts, envelope, Monte Carlo) on a Dask cluster"
+HELP = ("run a load campaign (design loads, discrete gusts, envelope, Monte Carlo, controller battery) on a "
+        "Dask cluster")
 
 
 def add_parser(sub):
