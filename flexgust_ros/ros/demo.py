@@ -461,8 +461,14 @@ class Run:
             with link.lock:
                 fut = link.pause_future
                 count = len(link.samples)
+                diag = link.diag
             if fut is not None and fut.done():
                 break
+            if diag is not None and diag[1].get('state') == 'failed':
+                # the plant stopped (a nonlinear step out of the model's range, a Newton failure):
+                # the node says why at once, so say that rather than wait for a stall
+                raise DemoError(f'the {self.title} run stopped at t = {self._t_s():.2f} s: the simulator '
+                                f'failed a step: {diag[1].get("failure", "?")}')
             if count != last_count:
                 last_count, last_change = count, now
             elif now - last_change > STALL_S:
