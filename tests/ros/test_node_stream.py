@@ -247,11 +247,13 @@ def test_compute_rms_matches_the_library_and_does_not_stall_the_stream(stream):
         assert entry['time_domain_rms'] > 0
         assert entry['ratio'] == pytest.approx(entry['time_domain_rms'] / entry['predicted_rms'])
     assert doc['gust'] == {'model': 'uniform', 'sigma_mps': 0.3048, 'length_scale_m': 762.0, 'seed': SEED}
-    # the stream did not stop while the node computed (realtime 100 Hz; allow for the loaded machine):
-    # no gap of more than a quarter second, and sim time kept pace with the wall clock
+    # the stream did not stop while the node computed (realtime 100 Hz): a blocked executor would
+    # show one gap as long as the call; a loaded host shows hiccups of a fraction of a second (0.66 s
+    # once in CI), so the bound is half the call, at least a quarter second; and sim time kept pace
     window = [(t, m) for t, m in rec['odom'] if t0 <= t <= t1]
     arrivals = [t0] + [t for t, _ in window] + [t1]
-    assert max(np.diff(arrivals)) < 0.25, f'longest gap {max(np.diff(arrivals)):.3f} s in a {wall:.2f} s call'
+    assert max(np.diff(arrivals)) < max(0.25, 0.5 * wall), \
+        f'longest gap {max(np.diff(arrivals)):.3f} s in a {wall:.2f} s call'
     if len(window) >= 2:
         stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for _, m in window]
         assert stamps[-1] - stamps[0] >= 0.6 * (window[-1][0] - window[0][0]) - 3 * DT_S
@@ -343,7 +345,9 @@ def test_bad_commands_are_counted_and_the_node_keeps_stepping(stream):
             pass
     flood_rate = n_flood / (time.monotonic() - t0)
     stepped = len(rec['clock']) - c0
-    assert flood_rate >= 900, flood_rate
+    # the test's own publisher aims at 1 kHz; on a loaded host it reaches less (860/s once in CI).
+    # Five commands per step still overflow the 10-deep queue, which is what is under test.
+    assert flood_rate >= 5 / DT_S, f'the test published only {flood_rate:.0f} commands/s'
     assert stepped >= 0.7 * 2.0 / DT_S, f'{stepped} steps during the flood'
     assert _wait_diag(rec, lambda d: grew(d, 'commands.accepted', int(0.25 * n_flood)), 10), \
         (n_flood, before['commands.accepted'], _latest_diag(rec)['commands.accepted'])
@@ -456,7 +460,10 @@ def test_retrim_applies_changed_parameters_while_the_stream_goes_on(stream):
     arrivals = [t0] + [t for t, _ in rec['odom'] if t0 <= t <= t1]
     gaps = np.diff(arrivals)
     at = arrivals[int(np.argmax(gaps))] - t0
-    assert max(gaps) < 0.5, f'longest gap {max(gaps):.3f} s at {at:.2f} s of a {t1 - t0:.1f} s retrim'
+    # a trim in the node's own executor would stop the stream for the whole retrim (10-40 s); a loaded
+    # host gives hiccups (0.66 s once in CI while the worker trimmed on the second core)
+    assert max(gaps) < 0.25 * (t1 - t0), f'longest gap {max(gaps):.3f} s at {at:.2f} s of a {t1 - t0:.1f} s retrim'
+    assert len(arrivals) - 1 >= 0.3 * (t1 - t0) / DT_S, f'{len(arrivals) - 1} states in a {t1 - t0:.1f} s retrim'
     assert wait_until(lambda: rec['trim'][-1][1].position[0] != old_flap, 5)
     from flexgust_ros.config import load_aircraft
     from flexgust_ros.ros.conversions import loads_from_cloud, stamp_ns
