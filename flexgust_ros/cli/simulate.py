@@ -85,6 +85,9 @@ def add_parser(sub):
                    help="stream every time history to an Arrow IPC stream file (.arrows) while the run goes")
     p.add_argument("--npz", metavar="FILE", help="write the time histories to a NumPy .npz file (short runs: the "
                                                  "whole record is held in memory)")
+    p.add_argument("--sensors", metavar="FILE",
+                   help="simulate the IMUs and strain gauges of a sensor file (config/sensors.yaml); their samples go "
+                        "to --npz (the run then steps one snapshot at a time)")
     return p
 
 
@@ -127,6 +130,15 @@ def check_arguments(args):
             raise InputError(f"--npz of {n_steps} steps would hold about {need / 2**30:.1f} GB in memory (more than "
                              f"{MAX_NPZ_BYTES / 2**30:.0f} GB): use --out (streamed), shorten --duration-s or raise "
                              "--dt-s")
+    sensors = None
+    if args.sensors is not None:
+        from ..simulation.sensors import load_sensor_settings
+
+        from ..simulation.sensors import sample_divisor
+
+        sensors = load_sensor_settings(args.sensors)
+        for group in ("imu", "strain"):  # the stations are checked against the plant once it is built
+            sample_divisor(getattr(sensors, group).sample_rate_hz, dt, group)
     if out is not None:
         from ..recording.results import require_pyarrow
 
@@ -137,7 +149,7 @@ def check_arguments(args):
         require_rerun()  # refuse a missing rerun-sdk before the run
     return {"dt_s": dt, "duration_s": duration, "n_steps": n_steps, "sigma_mps": sigma * FT_M,
             "length_scale_m": length * FT_M, "amplitude_mps": amplitude * FT_M, "gradient_m": gradient * FT_M,
-            "start_s": start, "rrd_rate_hz": rate, "out": out, "npz": npz, "rrd": rrd}
+            "start_s": start, "rrd_rate_hz": rate, "out": out, "npz": npz, "rrd": rrd, "sensors": sensors}
 
 
 class _Progress:
@@ -210,6 +222,11 @@ def run(args):
         setup_s = time.perf_counter() - t_setup
         n = opt["n_steps"]
         desc = sim.description
+        history = None
+        if opt["sensors"] is not None:  # checked against the plant (rates, stations) before any file is opened
+            from ..simulation.sensors import SensorHistory, SensorModel, sensor_generators
+
+            history = SensorHistory(SensorModel(desc, opt["sensors"], sensor_generators(int(args.seed))))
         run_settings = {**sim.settings(), "duration_s": opt["duration_s"], "n_steps": n,
                         "sigma_ft_per_s": opt["sigma_mps"] / FT_M, "length_scale_ft": opt["length_scale_m"] / FT_M,
                         "center_pod_lb": aircraft.center_pod_mass_kg / LBM_KG}
@@ -256,8 +273,14 @@ def run(args):
                                        metadata={"command": "flexgust simulate", "gust_model": model.value})
             t_run = time.perf_counter()
             try:
-                record = sim.run(n, progress=progress, shape_stride=stride, keep=opt["npz"] is not None,
-                                 on_chunk=on_chunk)
+                if history is None:
+                    record = sim.run(n, progress=progress, shape_stride=stride, keep=opt["npz"] is not None,
+                                     on_chunk=on_chunk)
+                else:  # the generic batch: one snapshot at a time, each to the sensors
+                    from ..simulation import Simulator
+
+                    record = Simulator.run(sim, n, progress=progress, shape_stride=stride, keep=opt["npz"] is not None,
+                                           on_chunk=on_chunk, on_snapshot=history)
             except ResultsFileError as exc:  # the file, not the plant, failed (a full disk): one line, status 2
                 writer.close_after(exc, quiet=True)
                 raise
@@ -277,7 +300,12 @@ def run(args):
                 rrd_tmp = None
                 written.append("rrd")
             if record is not None and opt["npz"] is not None:
-                record.save_npz(opt["npz"])
+                if history is None:
+                    record.save_npz(opt["npz"])
+                else:
+                    from ..simulation import write_npz_atomic
+
+                    write_npz_atomic(opt["npz"], {**record.npz_arrays(), **history.npz_arrays()})
                 written.append("npz")
             m = done[0]
             comparison, skipped = None, None

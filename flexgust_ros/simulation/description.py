@@ -12,6 +12,7 @@ from .geometry import geometry_outputs
 from .gust_system import flu_rows, trim_vertical_velocity
 from .interface import LOAD_QUANTITIES, PlantKind, SimulatorDescription, Stability, TrimValues
 from .kinematics import roll_pitch
+from .sensors import imu_stations
 
 
 def describe(op: OperatingPoint, plant: PlantKind, dt_s, layout):
@@ -38,4 +39,5 @@ def describe(op: OperatingPoint, plant: PlantKind, dt_s, layout):
         pod_nodes=tuple(int(n) for n in m.pod_nodes), pod_hang_m=tuple(float(p.hang_below_m) for p in a.pods),
         strip_y_m=strip_geometry(lin).y_m, midspan_node=m.geometry.reference_node + 1,
         deflection_limit_rad=float(lim.deflection_limit_rad), rate_limit_rad_per_s=float(lim.rate_limit_rad_per_s),
-        trim=values, stability=Stability.of(op.modes), aliases=output_aliases(lin))
+        trim=values, stability=Stability.of(op.modes), aliases=output_aliases(lin),
+        imu_stations=imu_stations(m, trim.shape))

@@ -28,7 +28,9 @@ The modal system's output rows are, in this order (:attr:`GustModelSystem.output
   (:func:`flexgust_ros.analysis.outputs.output_row`);
 * ``geometry``: tip deflection and twist, outer-panel dihedral, angle of attack, linearized about
   trim (:mod:`.geometry`);
-* ``shape``: the node positions (3 per node) [m], flight frame about the reference node.
+* ``shape``: the node positions (3 per node) [m], flight frame about the reference node;
+* ``extra``: rows on the model state a caller asks for (``build_gust_system(..., extra_rows=)``; the
+  linear plant's IMU stations: V, Omega and g of their nodes).
 """
 
 from __future__ import annotations
@@ -153,6 +155,7 @@ class GustModelSystem:
     n_motors: int
     n_strips: int
     n_shape: int
+    n_extra: int = 0
 
     @property
     def input_slices(self):
@@ -167,13 +170,15 @@ class GustModelSystem:
         b = a + len(lay.rigid_names)
         c = b + lay.n_nodes
         d = c + lay.n_geometry
+        e = d + self.n_shape
         return {"loads": slice(0, a), "rigid": slice(a, b), "vz": slice(b, c), "geometry": slice(c, d),
-                "shape": slice(d, d + self.n_shape)}
+                "shape": slice(d, e), "extra": slice(e, e + self.n_extra)}
 
 
 def build_gust_system(lin: LinearModel, modes: ModalAnalysis, *, cutoff_radps=SIMULATION_CUTOFF_RADPS,
-                      projection=DEFAULT_PROJECTION) -> GustModelSystem:
-    """Assemble the diagonal modal system of the gust encounter (module docstring, steps 2-3)."""
+                      projection=DEFAULT_PROJECTION, extra_rows=None) -> GustModelSystem:
+    """Assemble the diagonal modal system of the gust encounter (module docstring, steps 2-3);
+    ``extra_rows`` (n_extra, n_states) are further outputs, rows on the model state."""
     m = lin.model
     a = m.aircraft
     n_s, n_m = len(m.surface_names), len(m.motor_names)
@@ -185,7 +190,8 @@ def build_gust_system(lin: LinearModel, modes: ModalAnalysis, *, cutoff_radps=SI
     C_vz = outputs(list(layout.vz_names), lin).C
     S = shape_matrix(lin)
     C_geometry, _ = geometry_matrix(lin, S)
-    C = np.vstack([C_loads, C_rigid, C_vz, C_geometry, S])
+    extra = np.zeros((0, S.shape[1])) if extra_rows is None else np.asarray(extra_rows, dtype=float)
+    C = np.vstack([C_loads, C_rigid, C_vz, C_geometry, S, extra])
     # ---- aircraft modes (kept) and the static residual of the rest
     lam = modes.eigenvalues
     keep = np.abs(lam) < cutoff_radps
@@ -248,7 +254,7 @@ def build_gust_system(lin: LinearModel, modes: ModalAnalysis, *, cutoff_radps=SI
         eigenvalues_radps=np.array(eig, dtype=complex), Bm=np.array(Bm_rows), Cm=np.array(Cm_cols).T, Dm=D,
         residualised_eigenvalues_radps=lam[~keep], cutoff_radps=cutoff_radps)
     return GustModelSystem(system=system, layout=layout, n_surfaces=n_s, n_motors=n_m, n_strips=n_strips,
-                           n_shape=S.shape[0])
+                           n_shape=S.shape[0], n_extra=extra.shape[0])
 
 
 #: [-] two load output rows whose [C, D] rows differ by less than this (relative) are evaluated once

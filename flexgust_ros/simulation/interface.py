@@ -266,6 +266,8 @@ class SimulatorDescription:
     stability : Stability
     aliases : dict
         Output aliases (``midspan_bending_moment`` -> ``M2@16r``, ...), see :meth:`resolve`.
+    imu_stations : ImuStations or None
+        Where a snapshot's :attr:`~.snapshot.Snapshot.imu` values are (:mod:`.sensors`).
     """
 
     plant: PlantKind
@@ -284,6 +286,7 @@ class SimulatorDescription:
     trim: TrimValues
     stability: Stability
     aliases: dict = field(default_factory=dict)
+    imu_stations: object = None
 
     def __post_init__(self):
         object.__setattr__(self, "strip_y_m", _frozen(self.strip_y_m))
@@ -357,7 +360,7 @@ class Simulator(abc.ABC):
         """Advance one step with the current command; returns the :class:`~.snapshot.Snapshot`
         at the start of the step."""
 
-    def run(self, n_steps, progress=None, *, shape_stride=0, keep=True, on_chunk=None):
+    def run(self, n_steps, progress=None, *, shape_stride=0, keep=True, on_chunk=None, on_snapshot=None):
         """Open-loop batch run of ``n_steps`` with the current (held) command, from the current state.
 
         Parameters
@@ -372,6 +375,9 @@ class Simulator(abc.ABC):
             one chunk whatever ``n_steps``.
         on_chunk : callable(SimulationRecord), optional
             Called with the record of every chunk of steps as it is done.
+        on_snapshot : callable(Snapshot), optional
+            Called with every snapshot in order (e.g. a :class:`~.sensors.SensorHistory`); only this
+            generic batch offers it (call ``Simulator.run(plant, ...)`` on a plant with its own).
 
         Returns
         -------
@@ -389,6 +395,8 @@ class Simulator(abc.ABC):
             try:
                 for _ in range(n):
                     snaps.append(self.step())
+                    if on_snapshot is not None:
+                        on_snapshot(snaps[-1])
             except FlexgustError as exc:
                 # the record up to the last good step goes with the error (and to on_chunk)
                 last = getattr(exc, "snapshot", None)

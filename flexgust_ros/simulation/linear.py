@@ -41,6 +41,7 @@ from .gust_system import SIMULATION_CUTOFF_RADPS, build_gust_system, distinct_lo
 from .interface import LOAD_QUANTITIES, RMS_OUTPUTS, PlantKind, check_shape_stride, check_steps
 from .plant import Plant
 from .record import SimulationRecord
+from .sensors import imu_kinematics, imu_stations
 from .settings import TurbulenceSettings, check_step
 from .snapshot import Snapshot, SnapshotOutputs
 
@@ -52,7 +53,7 @@ class _OutputMaps(SnapshotOutputs):
     """Rows [C, D] and trim values of the outputs a snapshot evaluates from its state [z, u]."""
 
     __slots__ = ("loads_rows", "loads_expand", "loads_trim", "vz_rows", "vz_trim", "geometry_rows", "geometry_trim",
-                 "shape_rows", "shape_trim", "_cache")
+                 "shape_rows", "shape_trim", "_cache", "imu_rows")
 
     def __init__(self, loads, loads_expand, loads_trim, vz, vz_trim, geometry, geometry_trim, shape, shape_trim):
         self.loads_rows, self.loads_expand, self.loads_trim = loads, loads_expand, loads_trim
@@ -60,6 +61,10 @@ class _OutputMaps(SnapshotOutputs):
         self.geometry_rows, self.geometry_trim = geometry, geometry_trim
         self.shape_rows, self.shape_trim = shape, shape_trim
         self._cache = {}
+        self.imu_rows = None  # (_ImuRows) set by the plant
+
+    def imu(self, state, rate, heading_rad):
+        return self.imu_rows.values(state, heading_rad)
 
     def all_loads(self, zu):
         """(..., n_loads) load perturbations from states (..., n_z + n_u)."""
@@ -117,6 +122,54 @@ class _OutputMaps(SnapshotOutputs):
         return out
 
 
+class _ImuRows:
+    """The IMU stations' V, Omega, g and the rates of V and Omega as rows on [z, u].
+
+    The outputs are y = C z + D u with z' = A z + B u over a step (u held), so the rates at t_k are
+    C A z + C B u: the retained dynamics' derivative (the residualised modes are static, and D u is
+    constant over the step).
+    """
+
+    __slots__ = ("rows", "trim", "n", "offset_m", "trim_yaw_rad", "g0")
+
+    def __init__(self, system, extra, trim_x, model, stations):
+        C = system.Cm[extra]
+        D = system.Dm[extra]
+        n = len(stations.nodes)
+        # extra rows per station node: V (3), Omega (3), g (3)
+        vw = np.concatenate([np.arange(9 * i, 9 * i + 6) for i in range(n)])
+        rate = np.hstack([C[vw] @ system.Am, C[vw] @ system.Bm])
+        self.rows = np.ascontiguousarray(np.vstack([np.hstack([C, D]), rate]))
+        st = model.states
+        tr = np.concatenate([np.concatenate([st.view(trim_x, f)[node] for f in ("V", "Omega", "g")])
+                             for node in stations.nodes])
+        self.trim = np.concatenate([tr, np.zeros(vw.size)])
+        self.n = n
+        self.offset_m, self.trim_yaw_rad = stations.offset_m, stations.trim_yaw_rad
+        self.g0 = model.g0
+
+    @staticmethod
+    def state_rows(model, stations):
+        """(9 n, n_states) unit rows of V, Omega, g at each station node (the gust system's extra rows)."""
+        st = model.states
+        rows = []
+        for node in stations.nodes:
+            for f in ("V", "Omega", "g"):
+                for c in range(3):
+                    r = np.zeros(st.size)
+                    r[st.index(f, node, c)] = 1.0
+                    rows.append(r)
+        return np.array(rows)
+
+    def values(self, zu, heading_rad):
+        y = self.trim + self.rows @ zu
+        n = self.n
+        s = y[:9 * n].reshape(n, 3, 3)
+        d = y[9 * n:].reshape(n, 2, 3)
+        return imu_kinematics(s[:, 0], s[:, 1], d[:, 0], d[:, 1], s[:, 2], self.offset_m, self.g0, heading_rad,
+                              self.trim_yaw_rad)
+
+
 class LinearPlant(Plant):
     """The flying wing in a gust encounter, linearized about trim: the :class:`~.interface.Simulator`
     of the linear modal model.
@@ -155,8 +208,10 @@ class LinearPlant(Plant):
         self.operating_point = op = operating_point
         self.cutoff_radps = float(cutoff_radps)
         self.projection = GustProjection(projection)
+        stations = imu_stations(op.trim.model, op.trim.shape)
         self.gust_system = build_gust_system(op.lin, op.modes, cutoff_radps=self.cutoff_radps,
-                                             projection=self.projection)
+                                             projection=self.projection,
+                                             extra_rows=_ImuRows.state_rows(op.trim.model, stations))
         self.discrete = propagation.discretize(self.gust_system.system, self.dt_s)
         self.description = d = describe(op, PlantKind.LINEAR, self.dt_s, self.gust_system.layout)
         tr = d.trim
@@ -178,6 +233,7 @@ class LinearPlant(Plant):
                                  np.ascontiguousarray(CD[osl["vz"]]), tr.vz_mps,
                                  np.ascontiguousarray(CD[osl["geometry"]]), tr.geometry,
                                  np.ascontiguousarray(CD[osl["shape"]]), tr.shape_m)
+        self._maps.imu_rows = _ImuRows(self.gust_system.system, osl["extra"], op.trim.x, op.trim.model, stations)
         self._slices = self.gust_system.input_slices
         self._u = np.zeros(self.discrete.n_inputs)
         self.reset()

@@ -45,6 +45,7 @@ from .geometry import geometry_outputs
 from .gust_system import flu_rows, output_layout
 from .interface import RMS_OUTPUTS, PlantKind
 from .plant import Plant
+from .sensors import imu_kinematics
 from .settings import TurbulenceSettings, check_step
 from .snapshot import Snapshot, SnapshotOutputs
 
@@ -66,6 +67,15 @@ class _StateOutputs(SnapshotOutputs):
         self.rigid_matrix = np.ascontiguousarray(C_rigid[:, self.rigid_cols])
         self.geometry_defn = geometry_outputs(m)
         self.start_frame = op.trim.shape.reference_frame
+        self.imu_stations = None  # set by the plant from its description
+
+    def imu(self, x, rate, heading_rad):
+        """Exact IMU values from x_k and the integrator's rate at t_k (that of the step that ended there)."""
+        s = self.imu_stations
+        nodes = list(s.nodes)
+        V, W, g = (x[self.model.states.indices(f)[nodes]] for f in ("V", "Omega", "g"))
+        Vd, Wd = (rate[self.model.states.indices(f)[nodes]] for f in ("V", "Omega"))
+        return imu_kinematics(V, W, Vd, Wd, g, s.offset_m, self.model.g0, heading_rad, s.trim_yaw_rad)
 
     def rigid(self, x):
         return x[..., self.rigid_cols] @ self.rigid_matrix.T
@@ -157,6 +167,7 @@ class NonlinearPlant(Plant):
         self.description = d = describe(op, PlantKind.NONLINEAR, self.dt_s, output_layout(op.lin))
         self._set_up_inputs(turbulence)
         self._outputs = _StateOutputs(op, d.outputs)
+        self._outputs.imu_stations = d.imu_stations
         self._start_x = None
         self.reset()
 
@@ -185,10 +196,11 @@ class NonlinearPlant(Plant):
         act.step()
         gust = self._gust.next()
         x = self.engine.x.copy()
+        rate = self.engine.rate[:x.size].copy()
         rigid = self._outputs.rigid(x)
         attitude, position = self._path.step(rigid)
         snap = Snapshot(self._k * self.dt_s, rigid=rigid, attitude_rad=attitude, position_m=position, gust_mps=gust,
-                        controls_rad=act.applied, thrust_n=self._thrust_view, state=x, outputs=self._outputs)
+                        controls_rad=act.applied, thrust_n=self._thrust_view, state=x, outputs=self._outputs, rate=rate)
         try:
             self.engine.step(act.applied, self._thrust_view, gust)
         except FlexgustError as exc:

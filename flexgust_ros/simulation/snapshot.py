@@ -47,6 +47,11 @@ class SnapshotOutputs(abc.ABC):
     def vz_values(self, state, index):
         """A few vertical velocities by 0-based node index (tuple of int)."""
 
+    def imu(self, state, rate, heading_rad):
+        """(n_stations, 16) exact IMU values (:data:`.sensors.IMU_TRUTH`) at every station of the description
+        (:func:`.sensors.imu_kinematics`); ``rate`` is what the plant stored of the state's rate."""
+        raise InputError(f"{type(self).__name__} gives no IMU values")
+
     def many(self, states, *, load_index=(), vz_index=(), loads=None, shape=None, geometry=False):
         """Outputs of many snapshots at once; ``loads``/``shape`` are lists of positions in
         ``states`` (or None), ``geometry`` whether to evaluate it for all.  Plants override this with
@@ -87,15 +92,20 @@ class Snapshot:
         Tip deflection and twist, outer-panel dihedral, angle of attack; evaluated when first read.
     shape_m : ndarray, shape (n_nodes, 3)
         Deformed node positions (flight frame about the reference node); evaluated when first read.
+    imu : ndarray, shape (n_stations, 16)
+        What an IMU at each station of ``description.imu_stations`` reads, exactly: specific force
+        [m/s^2], angular velocity [rad/s] (station FLU) and orientation quaternion (x y z w, in the
+        flight frame), then the station's velocity and gravity direction (station FLU)
+        (:data:`.sensors.IMU_TRUTH`); evaluated when first read.
 
     Arrays are shared with the simulator where they do not change; treat them as read-only.
     """
 
     __slots__ = ("t_s", "rigid", "attitude_rad", "position_m", "gust_mps", "controls_rad", "thrust_n",
-                 "_state", "_outputs", "_loads", "_vz", "_shape", "_geometry")
+                 "_state", "_outputs", "_loads", "_vz", "_shape", "_geometry", "_rate", "_imu")
 
     def __init__(self, t_s, loads=None, rigid=None, attitude_rad=None, position_m=None, gust_mps=None,
-                 controls_rad=None, thrust_n=None, vz_mps=None, shape_m=None, *, state=None, outputs=None):
+                 controls_rad=None, thrust_n=None, vz_mps=None, shape_m=None, *, state=None, outputs=None, rate=None):
         self.t_s = t_s
         self.rigid = rigid
         self.attitude_rad = attitude_rad
@@ -109,6 +119,8 @@ class Snapshot:
         self._geometry = None
         self._state = state
         self._outputs = outputs
+        self._rate = rate
+        self._imu = None
 
     def _need(self, what):
         if self._state is None:
@@ -141,6 +153,13 @@ class Snapshot:
             self._need("the geometry outputs")
             self._geometry = self._outputs.geometry(self._state)
         return self._geometry
+
+    @property
+    def imu(self):
+        if self._imu is None:
+            self._need("the IMU values")
+            self._imu = self._outputs.imu(self._state, self._rate, self.attitude_rad[2])
+        return self._imu
 
     def load_values(self, index):
         """A few loads, by flat index into ``loads.ravel()`` (a tuple of int), without evaluating all."""

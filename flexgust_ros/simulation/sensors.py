@@ -1,0 +1,478 @@
+"""Sensors on the wing: IMUs at the pods and wing tips, strain-gauge bridges at load stations.
+
+Two layers:
+
+* the *exact* values of a step, which a :class:`~.snapshot.Snapshot` evaluates from the plant's state
+  when first read (:attr:`~.snapshot.Snapshot.imu`, :meth:`~.snapshot.Snapshot.load_values`):
+  :func:`imu_kinematics` turns the intrinsic beam states of a station's node into what an
+  accelerometer and a gyro rigidly attached there read;
+* the *measurement* (:class:`SensorModel`): sampling at a divisor of the step rate with a
+  zero-order hold, white noise, a bias random walk and a latency of whole steps, drawn from
+  generators of their own (:func:`sensor_generators`), so that turning sensors on or changing them
+  does not change the gust realisation of a seed.
+
+Kinematics (paper Sec. II: V and Omega are the inertial velocity and angular velocity of the
+reference line, measured in the local deformed frame B of the node; g the gravity direction in B).
+A point at a fixed offset r in B (a pod hangs below its node) moves with v = V + Omega x r; its
+inertial acceleration in B components is a = dv/dt + Omega x v with dv/dt = V' + Omega' x r.  An
+accelerometer reads the specific force
+
+    f = V' + Omega' x r + Omega x (V + Omega x r) - g0 g,
+
+(at rest in level flight +g0 along the local up axis), a gyro reads Omega.  Station frame: FLU at
+the station, x forward along the local chord (b2), y left (-b1), z up (b3), the rotation
+``TO_FLU`` that the body frame of the reference node uses too (:func:`~.gust_system.flu_rows`).
+
+Noise model (per channel, the convention of IMU calibration tools such as Kalibr): a white noise
+density sigma_w [unit/sqrt(Hz)] gives a sample standard deviation sigma_w sqrt(f_s) at the sample
+rate f_s (two-sided PSD sigma_w^2, one-sided 2 sigma_w^2); a bias random walk density sigma_b
+[unit/s/sqrt(Hz) = unit/sqrt(s)] moves the bias by sigma_b sqrt(1/f_s) per sample.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..config import build_from_mapping, read_yaml
+from ..errors import ConfigError
+
+#: body/station FLU components from beam components (b1 right along the span, b2 forward, b3 up)
+TO_FLU = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+#: the wing-tip IMU stations (the pods' come from the aircraft file)
+TIP_STATIONS = ("left_tip", "right_tip")
+#: topic-style label of a station's IMU
+IMU_PREFIX = "imu/"
+#: the load quantities a strain-gauge bridge measures: twisting, flatwise and chordwise bending moment
+STRAIN_QUANTITIES = ("M1", "M2", "M3")
+#: the IMU channels of one station (columns of a sample): specific force, angular rate (FLU), orientation (x y z w)
+IMU_CHANNELS = ("f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z", "q_x", "q_y", "q_z", "q_w")
+#: the exact values of a snapshot's ``imu``: the channels, then the truth a filter is scored against: the
+#: station's velocity [m/s] and the gravity direction [-], both in its FLU frame
+IMU_TRUTH = IMU_CHANNELS + ("v_x", "v_y", "v_z", "g_x", "g_y", "g_z")
+#: spawn key of the sensors' seed sequence (the gust stream uses the seed itself: the two never overlap)
+SENSOR_SPAWN_KEY = 0x5E5
+#: the default sensor file
+DEFAULT_SENSORS_FILE = "sensors.yaml"
+
+
+# ---------------------------------------------------------------------------------------- settings
+@dataclass(frozen=True)
+class ImuSettings:
+    """The IMUs (one per station, all alike).
+
+    Defaults: the ADIS16448 values of the rotors_simulator Gazebo IMU plugin (accelerometer
+    0.004 m/s^2/sqrt(Hz), 0.006 m/s^3/sqrt(Hz); gyro 3.39e-4 rad/s/sqrt(Hz), 3.88e-5 rad/s^2/sqrt(Hz)).
+    """
+
+    stations: tuple[str, ...] = ()  #: station names; () = every pod and both tips
+    sample_rate_hz: float = 100.0
+    latency_steps: int = 0
+    accel_noise_density_m_per_s2_per_sqrt_hz: float = 0.004
+    accel_bias_random_walk_m_per_s3_per_sqrt_hz: float = 0.006
+    gyro_noise_density_rad_per_s_per_sqrt_hz: float = 3.3937e-4
+    gyro_bias_random_walk_rad_per_s2_per_sqrt_hz: float = 3.8785e-5
+
+
+@dataclass(frozen=True)
+class StrainSettings:
+    """The strain-gauge bridges, each calibrated to one moment at one load station."""
+
+    stations: tuple[str, ...] = ("M2@16r", "M1@16r", "M2@9l", "M2@23r")  #: load labels (M1, M2, M3 at a node side)
+    sample_rate_hz: float = 100.0
+    latency_steps: int = 0
+    moment_noise_density_n_m_per_sqrt_hz: float = 0.5
+    moment_bias_random_walk_n_m_per_sqrt_s: float = 0.05
+
+
+@dataclass(frozen=True)
+class SensorSettings:
+    """The ``sensors`` block of a sensor file (:func:`load_sensor_settings`).
+
+    ``noise: false`` publishes the exact values (still sampled, held and delayed);
+    ``latency_buffer_steps`` is the length of the delay line every latency must fit in.
+    """
+
+    noise: bool = True
+    latency_buffer_steps: int = 100
+    imu: ImuSettings = ImuSettings()
+    strain: StrainSettings = StrainSettings()
+
+    def __post_init__(self):
+        if not 1 <= self.latency_buffer_steps <= 100000:
+            raise ConfigError(f"sensors.latency_buffer_steps = {self.latency_buffer_steps}: expected 1 .. 100000")
+        for group in ("imu", "strain"):
+            s = getattr(self, group)
+            for name in s.__dataclass_fields__:
+                v = getattr(s, name)
+                if name.endswith("_hz") and "density" not in name and not v > 0:
+                    raise ConfigError(f"sensors.{group}.{name} = {v!r}: expected a rate > 0")
+                if ("density" in name or "random_walk" in name) and not v >= 0:
+                    raise ConfigError(f"sensors.{group}.{name} = {v!r}: expected a value >= 0")
+            if not 0 <= s.latency_steps <= self.latency_buffer_steps:
+                raise ConfigError(f"sensors.{group}.latency_steps = {s.latency_steps}: expected 0 .. "
+                                  f"latency_buffer_steps = {self.latency_buffer_steps}")
+
+
+def sensor_settings_from_dict(data, source="<dict>"):
+    """:class:`SensorSettings` from a parsed file: a mapping with one key ``sensors``."""
+    if not isinstance(data, dict) or set(data) != {"sensors"}:
+        keys = ", ".join(map(repr, data)) if isinstance(data, dict) else type(data).__name__
+        raise ConfigError(f"{source}: expected one top-level key 'sensors', got {keys}")
+    return build_from_mapping(SensorSettings, data["sensors"] or {}, "si", source)
+
+
+def load_sensor_settings(path):
+    """:class:`SensorSettings` from a YAML file (ConfigError naming the key for bad input)."""
+    return sensor_settings_from_dict(read_yaml(path, "sensor"), source=str(path))
+
+
+def sample_divisor(sample_rate_hz, dt_s, what):
+    """Steps per sample: the sample rate must divide the step rate 1/dt (ConfigError otherwise)."""
+    n = 1.0 / (sample_rate_hz * dt_s)
+    if n < 1.0 - 1e-9 or abs(n - round(n)) > 1e-9 * n:
+        raise ConfigError(f"sensors.{what}.sample_rate_hz = {sample_rate_hz:g}: expected a divisor of the step rate "
+                          f"{1.0 / dt_s:g} Hz (dt = {dt_s:g} s), e.g. {1.0 / dt_s:g}, {0.5 / dt_s:g}, {0.25 / dt_s:g}")
+    return int(round(n))
+
+
+# ---------------------------------------------------------------------------------------- layout
+@dataclass(frozen=True)
+class ImuStations:
+    """Where the IMUs can be: every pod (at its centre, below its node) and both wing tips.
+
+    Attributes
+    ----------
+    names : tuple of str
+    nodes : tuple of int
+        0-based node of each station.
+    offset_m : ndarray, shape (n, 3)
+        [m] the station's offset from its node in the node frame (beam components).
+    trim_yaw_rad : ndarray, shape (n,)
+        [rad] heading of each station frame relative to the reference node's at trim.
+    """
+
+    names: tuple
+    nodes: tuple
+    offset_m: np.ndarray
+    trim_yaw_rad: np.ndarray
+
+    @property
+    def labels(self):
+        return tuple(IMU_PREFIX + n for n in self.names)
+
+    def index(self, name):
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise ConfigError(f"sensors.imu.stations: unknown station {name!r}: expected some of "
+                              f"{', '.join(self.names)}") from None
+
+
+def imu_stations(model, trim_shape):
+    """The :class:`ImuStations` of an aeroelastic model at its trim shape (pods, then the tips)."""
+    n_nodes = model.geometry.n_nodes
+    nodes = tuple(int(n) for n in model.pod_nodes) + (0, n_nodes - 1)
+    offsets = np.array([model.node_offset[n] for n in nodes[:len(model.pod_nodes)]] + [np.zeros(3)] * 2)
+    ref = model.geometry.reference_node
+    C_ref = trim_shape.node_frame[ref]
+    yaw = []
+    for n in nodes:
+        R = (TO_FLU @ C_ref.T @ trim_shape.node_frame[n] @ TO_FLU.T)  # station FLU -> reference body FLU
+        yaw.append(math.atan2(R[1, 0], R[0, 0]))
+    return ImuStations(names=tuple(model.pod_names) + TIP_STATIONS, nodes=nodes, offset_m=offsets,
+                       trim_yaw_rad=np.array(yaw))
+
+
+# ---------------------------------------------------------------------------------------- kinematics
+def _cross(a, b):
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+def quaternion_zyx(roll, pitch, heading):
+    """(..., 4) x y z w of R_z(heading) R_y(-pitch) R_x(roll) (pitch nose up, the rotation of
+    :func:`~.kinematics.body_to_flight`)."""
+    cr, sr = np.cos(0.5 * roll), np.sin(0.5 * roll)
+    cp, sp = np.cos(-0.5 * pitch), np.sin(-0.5 * pitch)
+    ch, sh = np.cos(0.5 * heading), np.sin(0.5 * heading)
+    return np.stack([sr * cp * ch - cr * sp * sh, cr * sp * ch + sr * cp * sh, cr * cp * sh - sr * sp * ch,
+                     cr * cp * ch + sr * sp * sh], axis=-1)
+
+
+def imu_kinematics(V, W, Vdot, Wdot, g, offset_m, g0, heading_rad, trim_yaw_rad):
+    """What IMUs rigidly attached at the stations read, exactly (module docstring).
+
+    Parameters
+    ----------
+    V, W, Vdot, Wdot, g : ndarray, shape (..., n, 3)
+        Beam components at each station's node: velocity [m/s], angular velocity [rad/s], their time
+        derivatives, the gravity direction [-] (unit at the nonlinear state).
+    offset_m : ndarray, shape (n, 3)
+    g0 : float
+        [m/s^2] gravity.
+    heading_rad : float or ndarray (...)
+        Heading of the reference node; each station adds its trim yaw ``trim_yaw_rad`` (n,).
+
+    Returns
+    -------
+    ndarray, shape (..., n, 16)
+        :data:`IMU_TRUTH`: specific force [m/s^2] and angular velocity [rad/s] in the station's FLU
+        frame, the station frame's orientation in the flight frame (``odom``) as a quaternion (roll and
+        pitch from the local gravity direction, heading = the reference node's + the trim yaw), then the
+        station's velocity and the gravity direction in its FLU frame.
+    """
+    r = offset_m
+    v_point = V + _cross(W, r)
+    f = Vdot + _cross(Wdot, r) + _cross(W, v_point) - g0 * g
+    out = np.empty(np.shape(V)[:-1] + (len(IMU_TRUTH),))
+    out[..., 0:3] = f @ TO_FLU.T
+    out[..., 10:13] = v_point @ TO_FLU.T
+    out[..., 3:6] = W @ TO_FLU.T
+    gf = g @ TO_FLU.T
+    out[..., 13:16] = gf
+    gx, gy, gz = gf[..., 0], gf[..., 1], gf[..., 2]
+    norm = np.sqrt(gx * gx + gy * gy + gz * gz)
+    roll = np.arctan2(-gy, -gz)
+    pitch = np.arcsin(np.clip(-gx / norm, -1.0, 1.0))
+    out[..., 6:10] = quaternion_zyx(roll, pitch, np.asarray(heading_rad)[..., None] + trim_yaw_rad)
+    return out
+
+
+# ---------------------------------------------------------------------------------------- measurement
+def sensor_generators(seed):
+    """(imu, strain) generators of a run's seed, independent of its gust stream (``default_rng(seed)``)
+    and of each other: children of ``SeedSequence(seed, spawn_key=(SENSOR_SPAWN_KEY,))``."""
+    imu, strain = np.random.SeedSequence(int(seed), spawn_key=(SENSOR_SPAWN_KEY,)).spawn(2)
+    return np.random.default_rng(imu), np.random.default_rng(strain)
+
+
+@dataclass
+class _Channel:
+    """One group of channels: sampling divisor, latency, noise per channel, bias, delay line."""
+
+    n_per_sample: int
+    latency: int
+    white_std: np.ndarray  # per sample
+    bias_std: np.ndarray  # per sample
+    noisy: np.ndarray  # bool mask of the channels that carry noise (the IMU orientation does not)
+    ring: np.ndarray  # (buffer + 1, n_channels)
+    bias: np.ndarray = field(default=None)
+
+    def reset(self):
+        self.bias = np.zeros_like(self.white_std)
+
+
+@dataclass(frozen=True)
+class SensorLayout:
+    """What the sensors of a run are: IMU stations and their labels, strain labels, rates, latencies.
+
+    Attributes
+    ----------
+    imu_names, imu_labels : tuple of str
+        Station names (``center_pod``) and labels (``imu/center_pod``).
+    imu_index : tuple of int
+        Position of each in the :class:`ImuStations` of the plant.
+    strain_labels : tuple of str
+        ``M2@16r``-style load labels, the order of ``wing/strain``.
+    strain_index : tuple of int
+        Flat index of each into ``Snapshot.loads.ravel()``.
+    imu_steps, strain_steps : int
+        Steps per sample.
+    imu_latency_steps, strain_latency_steps : int
+    imu_variance : tuple of float
+        Per-sample white-noise variance of the accelerometer [(m/s^2)^2] and the gyro [(rad/s)^2]
+        (0 with noise off): the diagonals of the Imu message's covariances.
+    strain_variance : float
+    """
+
+    imu_names: tuple
+    imu_labels: tuple
+    imu_index: tuple
+    strain_labels: tuple
+    strain_index: tuple
+    imu_steps: int
+    strain_steps: int
+    imu_latency_steps: int
+    strain_latency_steps: int
+    imu_variance: tuple
+    strain_variance: float
+
+
+def sensor_layout(description, settings: SensorSettings):
+    """The :class:`SensorLayout` of ``settings`` on a plant (ConfigError for a station it lacks, a sample
+    rate that does not divide the step rate)."""
+    st = description.imu_stations
+    imu = settings.imu
+    names = tuple(imu.stations) or st.names
+    if len(set(names)) != len(names):
+        raise ConfigError(f"sensors.imu.stations: a station is listed twice in {list(names)}")
+    idx = tuple(st.index(n) for n in names)
+    lay = description.outputs
+    strain_idx = []
+    for label in settings.strain.stations:
+        q = label.split("@", 1)[0]
+        if q not in STRAIN_QUANTITIES or label not in lay.load_names:
+            raise ConfigError(f"sensors.strain.stations: {label!r}: expected a moment {', '.join(STRAIN_QUANTITIES)} "
+                              f"at a node side, e.g. 'M2@16r' (nodes 1..{lay.n_nodes}, sides l/r)")
+        strain_idx.append(lay.load_names.index(label))
+    if len(set(strain_idx)) != len(strain_idx):
+        raise ConfigError(f"sensors.strain.stations: a station is listed twice in {list(settings.strain.stations)}")
+    dt = description.dt_s
+    n_imu = sample_divisor(imu.sample_rate_hz, dt, "imu")
+    n_strain = sample_divisor(settings.strain.sample_rate_hz, dt, "strain")
+    on = 1.0 if settings.noise else 0.0
+    return SensorLayout(
+        imu_names=names, imu_labels=tuple(IMU_PREFIX + n for n in names), imu_index=idx,
+        strain_labels=tuple(settings.strain.stations), strain_index=tuple(strain_idx), imu_steps=n_imu,
+        strain_steps=n_strain, imu_latency_steps=imu.latency_steps,
+        strain_latency_steps=settings.strain.latency_steps,
+        imu_variance=(on * imu.accel_noise_density_m_per_s2_per_sqrt_hz ** 2 * imu.sample_rate_hz,
+                      on * imu.gyro_noise_density_rad_per_s_per_sqrt_hz ** 2 * imu.sample_rate_hz),
+        strain_variance=on * settings.strain.moment_noise_density_n_m_per_sqrt_hz ** 2 * settings.strain.sample_rate_hz)
+
+
+@dataclass(frozen=True)
+class SensorSample:
+    """The sensor values published at one step (None: no sample of that kind is due).
+
+    ``imu`` (n_imu, 10) (:data:`IMU_CHANNELS`) and ``strain`` (n_strain,) [N m]: the measurement
+    taken ``latency_steps`` earlier, at ``imu_t_s`` / ``strain_t_s``.
+    """
+
+    imu: np.ndarray | None
+    strain: np.ndarray | None
+    imu_t_s: float | None
+    strain_t_s: float | None
+
+
+class SensorModel:
+    """Sampled, noisy, delayed sensor values of a run (module docstring), one :meth:`update` per step.
+
+    Parameters
+    ----------
+    description : SimulatorDescription
+    settings : SensorSettings
+    generators : (numpy.random.Generator, numpy.random.Generator)
+        For the IMUs and the strain gauges (:func:`sensor_generators` of the run's seed); :meth:`reset`
+        takes a new pair.
+    """
+
+    def __init__(self, description, settings: SensorSettings, generators):
+        self.description = description
+        self.settings = settings
+        self.layout = lay = sensor_layout(description, settings)
+        imu, strain = settings.imu, settings.strain
+        on = 1.0 if settings.noise else 0.0
+        n_i = len(lay.imu_names)
+        fs_i, fs_s = imu.sample_rate_hz, strain.sample_rate_hz
+        w = np.zeros((n_i, 10))
+        b = np.zeros((n_i, 10))
+        w[:, 0:3] = on * imu.accel_noise_density_m_per_s2_per_sqrt_hz * math.sqrt(fs_i)
+        w[:, 3:6] = on * imu.gyro_noise_density_rad_per_s_per_sqrt_hz * math.sqrt(fs_i)
+        b[:, 0:3] = on * imu.accel_bias_random_walk_m_per_s3_per_sqrt_hz / math.sqrt(fs_i)
+        b[:, 3:6] = on * imu.gyro_bias_random_walk_rad_per_s2_per_sqrt_hz / math.sqrt(fs_i)
+        noisy = np.zeros((n_i, 10), dtype=bool)
+        noisy[:, 0:6] = True
+        buf = settings.latency_buffer_steps + 1
+        self._imu = _Channel(lay.imu_steps, lay.imu_latency_steps, w, b, noisy, np.zeros((buf, n_i, 10)))
+        n_s = len(lay.strain_labels)
+        self._strain = _Channel(
+            lay.strain_steps, lay.strain_latency_steps,
+            np.full(n_s, on * strain.moment_noise_density_n_m_per_sqrt_hz * math.sqrt(fs_s)),
+            np.full(n_s, on * strain.moment_bias_random_walk_n_m_per_sqrt_s / math.sqrt(fs_s)),
+            np.ones(n_s, dtype=bool), np.zeros((buf, n_s)))
+        self._imu_sel = np.asarray(lay.imu_index, dtype=int)
+        self.reset(generators)
+
+    def reset(self, generators):
+        """Back to t = 0: empty delay lines, zero biases, the new generators."""
+        self._rng_imu, self._rng_strain = generators
+        self._imu.reset()
+        self._strain.reset()
+
+    def _measure(self, ch, rng, exact, k):
+        slot = k % ch.ring.shape[0]
+        if k % ch.n_per_sample == 0:
+            if self.settings.noise:
+                # the bias walks once per sample: the first sample has zero bias
+                value = exact + ch.bias + ch.white_std * rng.standard_normal(exact.shape)
+                ch.bias = ch.bias + ch.bias_std * rng.standard_normal(exact.shape)
+                ch.ring[slot] = np.where(ch.noisy, value, exact)
+            else:
+                ch.ring[slot] = exact
+        j = k - ch.latency
+        if j >= 0 and j % ch.n_per_sample == 0:
+            return ch.ring[j % ch.ring.shape[0]].copy(), j
+        return None, None
+
+    def wants(self, k):
+        """(imu, strain): whether step k takes a sample of that kind (so its exact values are needed)."""
+        return k % self._imu.n_per_sample == 0, k % self._strain.n_per_sample == 0
+
+    def update(self, snapshot, k):
+        """The :class:`SensorSample` published at step ``k`` (the snapshot of that step); advances the
+        noise only at the steps that take a sample, so call it at every step in order."""
+        take_imu, take_strain = self.wants(k)
+        imu_exact = snapshot.imu[self._imu_sel, :len(IMU_CHANNELS)] if take_imu else None
+        strain_exact = snapshot.load_values(self.layout.strain_index) if take_strain else None
+        dt = self.description.dt_s
+        imu, ji = self._measure(self._imu, self._rng_imu, imu_exact, k)
+        strain, js = self._measure(self._strain, self._rng_strain, strain_exact, k)
+        return SensorSample(imu=imu, strain=strain, imu_t_s=None if ji is None else ji * dt,
+                            strain_t_s=None if js is None else js * dt)
+
+
+#: the ``.npz`` keys of :meth:`SensorHistory.npz_arrays` (``flexgust simulate --sensors --npz``)
+SENSOR_NPZ_KEYS = {
+    "imu_t_s": "(n_imu_samples,) [s] time at which each IMU sample was taken (published latency_steps later)",
+    "imu": "(n_imu_samples, n_stations, 10) f_x f_y f_z [m/s^2], omega_x omega_y omega_z [rad/s] (station FLU), "
+           "q_x q_y q_z q_w (station frame in the flight frame): the measurement",
+    "imu_labels": "(n_stations,) 'imu/<station>'",
+    "imu_channels": "(10,) names of the last axis of imu",
+    "strain_t_s": "(n_strain_samples,) [s] time at which each strain sample was taken",
+    "strain": "(n_strain_samples, n_strain) [N m] measured moments",
+    "strain_labels": "(n_strain,) load labels, e.g. 'M2@16r'",
+    "sensor_settings_json": "() the sensors block as JSON (SI units in the key names)",
+}
+
+
+class SensorHistory:
+    """The samples a :class:`SensorModel` publishes over a run, kept for a file.
+
+    Call with each snapshot of the run in order (``Simulator.run(..., on_snapshot=history)``).
+    """
+
+    def __init__(self, model: SensorModel):
+        self.model = model
+        self._imu, self._imu_t, self._strain, self._strain_t = [], [], [], []
+        self._k = 0
+
+    def __call__(self, snapshot):
+        s = self.model.update(snapshot, self._k)
+        self._k += 1
+        if s.imu is not None:
+            self._imu.append(s.imu)
+            self._imu_t.append(s.imu_t_s)
+        if s.strain is not None:
+            self._strain.append(s.strain)
+            self._strain_t.append(s.strain_t_s)
+
+    def npz_arrays(self):
+        import dataclasses
+        import json
+
+        lay = self.model.layout
+        n_i, n_s = len(lay.imu_labels), len(lay.strain_labels)
+        return {
+            "imu_t_s": np.array(self._imu_t, dtype=float),
+            "imu": np.array(self._imu, dtype=float).reshape(-1, n_i, len(IMU_CHANNELS)),
+            "imu_labels": np.array(lay.imu_labels),
+            "imu_channels": np.array(IMU_CHANNELS),
+            "strain_t_s": np.array(self._strain_t, dtype=float),
+            "strain": np.array(self._strain, dtype=float).reshape(-1, n_s),
+            "strain_labels": np.array(lay.strain_labels),
+            "sensor_settings_json": np.array(json.dumps(dataclasses.asdict(self.model.settings), sort_keys=True)),
+        }
