@@ -84,13 +84,16 @@ def test_gust_accelerometer_integrates_to_the_station_velocity_change(gust_run, 
 
 def test_gust_gyro_is_the_rotation_rate_of_the_station_frame(gust_run):
     """The gravity direction is fixed in space, so in a station frame turning at omega it moves as
-    g' = -omega x g: the gyro against the turning of the frame the model's g states see."""
+    g' = -omega x g: the gyro against the turning of the frame the model's g states see.  The linear
+    plant holds it to first order, g' = -omega x g_trim (omega x (g - g_trim) is of second order, here
+    as large as the small vertical part of the first-order term)."""
     sim, imu, t = gust_run
     dt = sim.description.dt_s
     g = imu[..., G]
     omega = imu[..., W]
     gdot = (g[2:] - g[:-2]) / (2 * dt)
-    predicted = -np.cross(omega[1:-1], g[1:-1])
+    about = g[:1] if sim.description.plant is PlantKind.LINEAR else g[1:-1]
+    predicted = -np.cross(omega[1:-1], about)
     scale = np.abs(predicted).max(axis=0)
     assert scale.max() > 1e-3  # the stations pitch and roll by more than a milliradian per second
     err = np.abs(gdot - predicted).max(axis=0)

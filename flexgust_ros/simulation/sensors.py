@@ -107,7 +107,7 @@ class SensorSettings:
             s = getattr(self, group)
             for name in s.__dataclass_fields__:
                 v = getattr(s, name)
-                if name.endswith("_hz") and "density" not in name and not v > 0:
+                if name == "sample_rate_hz" and not v > 0:
                     raise ConfigError(f"sensors.{group}.{name} = {v!r}: expected a rate > 0")
                 if ("density" in name or "random_walk" in name) and not v >= 0:
                     raise ConfigError(f"sensors.{group}.{name} = {v!r}: expected a value >= 0")
