@@ -31,5 +31,7 @@
       mode: file                   # file | off | spawn | connect
       path: flexgust_sim.rrd
       url: ""
+    sensors:
+      file: ""                     # "" = no sensors; sensors.yaml (config/) = imu/<station>, wing/strain
     max_steps: 0                   # 0 = forever
     duration_s: 0.0                # [s] sim time; 0 = forever

@@ -63,8 +63,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState, PointCloud2, PointField
-from std_msgs.msg import ColorRGBA
+from sensor_msgs.msg import Imu, JointState, PointCloud2, PointField
+from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..simulation import GUST_QUANTITY, LOAD_QUANTITIES
@@ -305,6 +305,63 @@ class StateMessages:
         tw.linear.x, tw.linear.y, tw.linear.z = r[0], r[1], r[2]
         tw.angular.x, tw.angular.y, tw.angular.z = r[3], r[4], r[5]
         return stamp
+
+
+# ---------------------------------------------------------------------------------------------
+# Sensors
+# ---------------------------------------------------------------------------------------------
+
+def imu_frame_id(station):
+    """``frame_id`` of a station's IMU messages: its FLU frame (docs/ros-interface.md#sensors)."""
+    return f'{station}_imu'
+
+
+#: label of the one dimension of ``wing/strain``; the entries' labels follow it after ':' (comma-separated)
+STRAIN_DIM = 'strain'
+
+
+class SensorMessages:
+    """The ``imu/<station>`` and ``wing/strain`` messages, allocated once and refilled in place.
+
+    Parameters
+    ----------
+    layout : flexgust_ros.simulation.sensors.SensorLayout
+    """
+
+    def __init__(self, layout):
+        self.imu = []
+        va, vg = layout.imu_variance
+        for name in layout.imu_names:
+            m = Imu()
+            m.header.frame_id = imu_frame_id(name)
+            m.linear_acceleration_covariance = [va, 0.0, 0.0, 0.0, va, 0.0, 0.0, 0.0, va]
+            m.angular_velocity_covariance = [vg, 0.0, 0.0, 0.0, vg, 0.0, 0.0, 0.0, vg]
+            # the orientation is exact (not a measurement), covariance all zero
+            self.imu.append(m)
+        self.strain = Float64MultiArray()
+        n = len(layout.strain_labels)
+        self.strain.layout.dim = [MultiArrayDimension(label=f"{STRAIN_DIM}:{','.join(layout.strain_labels)}",
+                                                      size=n, stride=n)]
+
+    def fill_imu(self, values, t_ns):
+        """Refill every IMU message from ``values`` (n_stations, 10) (IMU_CHANNELS) stamped ``t_ns``."""
+        stamp = time_msg(t_ns)
+        for m, v in zip(self.imu, values.tolist()):
+            m.header.stamp = stamp
+            a, w, q = m.linear_acceleration, m.angular_velocity, m.orientation
+            a.x, a.y, a.z, w.x, w.y, w.z, q.x, q.y, q.z, q.w = v
+        return self.imu
+
+    def fill_strain(self, values):
+        self.strain.data = array.array('d', np.ascontiguousarray(values, dtype=float).tobytes())
+        return self.strain
+
+
+def strain_labels(msg):
+    """The load labels of a ``wing/strain`` message (its layout), in data order."""
+    label = msg.layout.dim[0].label
+    head, _, tail = label.partition(':')
+    return tuple(tail.split(',')) if head == STRAIN_DIM and tail else ()
 
 
 def joint_state_msg(names, positions, stamp):

@@ -127,6 +127,9 @@ SURFACE_STATE = _topic('control_surfaces/state', 'sensor_msgs/msg/JointState', S
 SURFACE_TRIM = _topic('control_surfaces/trim', 'sensor_msgs/msg/JointState', LATCHED_QOS)
 MARKERS = _topic('wing/markers', 'visualization_msgs/msg/MarkerArray', STATE_QOS)
 DIAGNOSTICS = _topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', STATE_QOS)
+# the sensors (only with a sensors file): one IMU topic per station (:func:`imu_topic`), the strain gauges
+IMU = _topic('imu/<station>', 'sensor_msgs/msg/Imu', STATE_QOS)
+STRAIN = _topic('wing/strain', 'std_msgs/msg/Float64MultiArray', STATE_QOS)
 # topics it subscribes to
 COMMAND = _topic('control_surfaces/command', 'sensor_msgs/msg/JointState', COMMAND_QOS, 'subscribed')
 COMMANDS = _topic('control_surfaces/commands', 'std_msgs/msg/Float64MultiArray', COMMAND_QOS, 'subscribed')
@@ -138,8 +141,15 @@ THRUST = _topic('thrust/command', 'std_msgs/msg/Float64MultiArray', COMMAND_QOS,
 BATTERY_RELAY = Endpoint('flexgust_battery/command', 'sensor_msgs/msg/JointState', COMMAND_QOS, 'relay')
 
 #: every topic of the simulator, in the order of docs/ros-interface.md
-TOPICS = (CLOCK, ODOM, LOADS, GUST, SURFACE_STATE, SURFACE_TRIM, MARKERS, DIAGNOSTICS,
+TOPICS = (CLOCK, ODOM, LOADS, GUST, SURFACE_STATE, SURFACE_TRIM, MARKERS, DIAGNOSTICS, IMU, STRAIN,
           COMMAND, COMMANDS, THRUST)
+#: the sensor topics: published only when the node has a sensors file
+SENSOR_TOPICS = (IMU, STRAIN)
+
+
+def imu_topic(label):
+    """The IMU topic of a station label ``imu/<station>`` (:attr:`SensorLayout.imu_labels`)."""
+    return Endpoint(label, IMU.type_name, IMU.qos, IMU.direction)
 #: the state topics published every step, in their per-step order (/clock first, odom carries the
 #: lockstep stamp a controller answers; the rest go out while it computes), all with the same stamp
 STEP_ORDER = (CLOCK, LOADS, ODOM, SURFACE_STATE, GUST)

@@ -54,7 +54,7 @@ from .commands import WarnThrottle
 from .diagnostics import Problems, level_and_message, state_text, status_values
 from .lockstep import LOST, RELEASE, Lockstep
 from .outputs import Outputs
-from .params import AIRCRAFT_CONFIG, SimSettings, check_value, descriptor, load_base_aircraft, param_specs
+from .params import AIRCRAFT_CONFIG, SimSettings, check_value, descriptor, load_base_aircraft, load_sensors, param_specs
 from .rms import predict_rms, rms_document
 from .session import SimSession
 from .sink import open_sink
@@ -109,6 +109,10 @@ class FlexgustNode(Node):
         self._dt_ns = int(round(self._dt_s * _NS))
         self._cache_live()
         settings = self._settings()
+        try:  # a bad sensors file ends the start before the seconds of trimming
+            sensors, sensors_path = load_sensors(self._p('sensors.file'))
+        except FlexgustError as exc:
+            raise StartupError(str(exc)) from None
         self.get_logger().info(
             f'aircraft {self._base_aircraft.name!r} from {settings.aircraft_path}; {settings.plant} plant; centre pod '
             f'{settings.center_pod_kg:g} kg, airspeed {settings.airspeed_mps:g} m/s; trimming ...')
@@ -121,6 +125,15 @@ class FlexgustNode(Node):
         self._throttle = WarnThrottle(WARN_THROTTLE_S)
         self._session = SimSession(built, self._p('surfaces'), (ifc.COMMAND.name, ifc.COMMANDS.name, ifc.THRUST.name),
                                    self._warn, self._on_sink_error)
+        try:
+            self._session.set_sensors(sensors)
+        except FlexgustError as exc:
+            raise StartupError(str(exc)) from None
+        if sensors is not None:
+            lay = self._session.sensors.layout
+            self.get_logger().info(f'sensors from {sensors_path}: {", ".join(lay.imu_labels)} every {lay.imu_steps} '
+                                   f'steps, wing/strain ({", ".join(lay.strain_labels)}) every {lay.strain_steps}; '
+                                   f'noise {"on" if sensors.noise else "off"}')
         self._paused = bool(self._p('start_paused'))
         self._busy = None  # 'resetting' | None: stepping suspended while a worker owns the simulator
         self._retrim_running = False
@@ -196,6 +209,8 @@ class FlexgustNode(Node):
 
     def _create_interfaces(self):
         self._out = Outputs(self, self._sim.description)
+        if self._session.sensors is not None:
+            self._out.sensors(self._session.sensors.layout)
         for topic, cb in ((ifc.COMMAND, self._on_command), (ifc.COMMANDS, self._on_commands),
                           (ifc.THRUST, self._on_thrust)):
             self.create_subscription(topic.type_class(), topic.name, cb, topic.qos.profile())
@@ -272,6 +287,8 @@ class FlexgustNode(Node):
         snap, t_ns = self._session.step(self._live['command_timeout_ns'])
         if snap is not None:
             self._out.step(snap, t_ns)
+            if self._session.sensors is not None:
+                self._out.sensor_step(self._session.sensor_sample, t_ns)
         self._window.step_done(time.perf_counter() - start)
         if self._session.failure is not None:
             self._fail()
@@ -486,6 +503,8 @@ class FlexgustNode(Node):
         self._pending.clear()
         self._note_restart()
         self._session.adopt(result, self._p('rerun.mode'))
+        if self._session.sensors is not None:
+            self._out.sensors(self._session.sensors.layout)
         self._restart_time()
         self._out.static(self._sim.description, 0)
         self._kick()

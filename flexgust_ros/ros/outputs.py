@@ -25,7 +25,9 @@ class Outputs:
         # with on every turn (the command subscriptions keep theirs).
         self._pub = {t: node.create_publisher(t.type_class(), t.name, t.qos.profile(),
                                               event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
-                     for t in ifc.TOPICS if t.direction == 'published'}
+                     for t in ifc.TOPICS if t.direction == 'published' and t not in ifc.SENSOR_TOPICS}
+        self._node = node
+        self._sensors = None
         d = description
         lay = d.outputs
         self.msgs = m = cv.StateMessages(d.surface_names, lay.load_names[:lay.n_sides], lay.load_station_m, d.n_strips)
@@ -40,6 +42,28 @@ class Outputs:
         self.msgs.fill(snap, t_ns)
         for pub, msg in self._step:
             pub.publish(msg)
+
+    def sensors(self, layout):
+        """Create (or, after a retrim, keep) the publishers of the sensor topics of ``layout``."""
+        from rclpy.event_handler import PublisherEventCallbacks
+
+        if self._sensors is None:
+            none = PublisherEventCallbacks(use_default_callbacks=False)
+            imu = [self._node.create_publisher(ifc.IMU.type_class(), ifc.imu_topic(label).name, ifc.IMU.qos.profile(),
+                                               event_callbacks=none) for label in layout.imu_labels]
+            strain = self._node.create_publisher(ifc.STRAIN.type_class(), ifc.STRAIN.name, ifc.STRAIN.qos.profile(),
+                                                 event_callbacks=none)
+            self._sensors = (imu, strain)
+        self.sensor_msgs = cv.SensorMessages(layout)
+
+    def sensor_step(self, sample, t_ns):
+        """The sensor messages due at this step (a :class:`SensorSample`), stamped with its sim time."""
+        imu, strain = self._sensors
+        if sample.imu is not None:
+            for pub, msg in zip(imu, self.sensor_msgs.fill_imu(sample.imu, t_ns)):
+                pub.publish(msg)
+        if sample.strain is not None:
+            strain.publish(self.sensor_msgs.fill_strain(sample.strain))
 
     def static(self, description, t_ns):
         """The latched ``control_surfaces/trim``, and ``/clock`` at ``t_ns``."""

@@ -121,6 +121,8 @@ def param_specs(center_pod_kg, airspeed_mps):
         ParamSpec('rerun.path', 'flexgust_sim.rrd', 'path of the .rrd file when rerun.mode is file', 'restart'),
         ParamSpec('rerun.url', '', 'gRPC url of a viewer when rerun.mode is connect; "" = the rerun default',
                   'restart'),
+        ParamSpec('sensors.file', '', "sensors YAML (config/sensors.yaml: imu/<station>, wing/strain); '' = no "
+                  'sensors; relative paths are tried from the working directory, then from config/', 'restart'),
         ParamSpec('max_steps', 0, '[-] stop the node after this many steps; 0 = forever', 'live', (0, 2 ** 53)),
         ParamSpec('duration_s', 0.0, '[s] stop the node at this sim time; 0 = forever', 'live', (0.0, 1e9)),
     ]
@@ -171,10 +173,17 @@ def check_value(name, value, spec: ParamSpec | None, surface_names=None):
 
 def resolve_aircraft_path(text):
     """The aircraft file of the ``aircraft_config`` parameter ('' = the shipped paper aircraft)."""
-    from ..config import config_dir, default_aircraft_path
+    from ..config import default_aircraft_path
 
     if not text:
         return default_aircraft_path()
+    return resolve_config_path(text)
+
+
+def resolve_config_path(text):
+    """A configuration file named by a parameter: as given if it exists (or is absolute), else from config/."""
+    from ..config import config_dir
+
     p = Path(text).expanduser()
     if p.is_absolute() or p.is_file():
         return p
@@ -183,6 +192,17 @@ def resolve_aircraft_path(text):
     except FlexgustError:
         return p
     return q if q.is_file() else p
+
+
+def load_sensors(text):
+    """The :class:`~flexgust_ros.simulation.sensors.SensorSettings` of the ``sensors.file`` parameter
+    ('' = None, no sensors) and its resolved path; ConfigError for a bad file."""
+    from ..simulation.sensors import load_sensor_settings
+
+    if not text:
+        return None, None
+    path = resolve_config_path(text)
+    return load_sensor_settings(path), str(path)
 
 
 def load_base_aircraft(text):

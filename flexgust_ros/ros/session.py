@@ -102,6 +102,9 @@ class SimSession:
         self.k = 0
         self.last_snap = None
         self.failure = None
+        self.sensor_settings = None
+        self.sensors = None  # SensorModel with a sensors file
+        self.sensor_sample = None  # what the sensors publish at the last step
         self._deflection_version = None  # None: command the simulator at its first step
         self._thrust_version = self.cmd.thrust_version
 
@@ -136,6 +139,8 @@ class SimSession:
             if snap is None:
                 return None, t_ns
         self.last_snap = snap
+        if self.sensors is not None:
+            self.sensor_sample = self.sensors.update(snap, self.k)
         # recorded before it is published: a shutdown (SIGINT/SIGTERM) that makes a publish fail
         # mid-step must not leave a published step missing from the recording
         self.rms.add(snap)
@@ -148,14 +153,28 @@ class SimSession:
         self.k += 1
         return snap, t_ns
 
+    def set_sensors(self, settings):
+        """Sensors of ``settings`` (SensorSettings or None) on the current simulator, seeded from its gust
+        seed; ConfigError when they do not fit it (a station it lacks, a rate that does not divide the step's)."""
+        from ..simulation.sensors import SensorModel, sensor_generators
+
+        self.sensor_settings = settings
+        self.sensors = None if settings is None else SensorModel(
+            self.sim.description, settings, sensor_generators(self.sim.turbulence_settings.seed))
+
     def restart(self):
         """Back to t = 0 with trim commands and fresh statistics (the simulator itself is reset by
-        its own ``reset``)."""
+        its own ``reset``); the sensors restart from the seed."""
+        from ..simulation.sensors import sensor_generators
+
         self.k = 0
         self.cmd.reset()
         self.rms.reset()
         self.last_snap = None
         self.failure = None
+        self.sensor_sample = None
+        if self.sensors is not None:
+            self.sensors.reset(sensor_generators(self.sim.turbulence_settings.seed))
 
     def adopt(self, built, rerun_mode):
         """Continue with a new simulator (a retrim): trim commands of its trim, fresh statistics,
@@ -167,6 +186,7 @@ class SimSession:
         self.cmd.reset(d.trim.controls_rad, d.trim.thrust_n)
         self.cmd.limit_rad = d.deflection_limit_rad
         self.rms = TimeDomainRms(self.sim)
+        self.set_sensors(self.sensor_settings)
         self.restart()
         if self.sink is not None:
             try:

@@ -30,6 +30,14 @@ SEED = 11
 DT_S = 0.01
 COMMAND_TIMEOUT_S = 0.3
 N_COMPARE = 300  # steps compared with the library
+#: the node's sensors: exact values (compared with the library), IMUs every step 2 steps late, the strain
+#: gauges every second step
+SENSORS_YAML = '''sensors:
+  noise: false
+  imu: {latency_steps: 2}
+  strain: {sample_rate_hz: 50.0, stations: [M2@16r, M1@16r]}
+'''
+IMU_LATENCY = 2
 
 
 @pytest.fixture(scope='module')
@@ -58,10 +66,13 @@ def stream(tmp_path, libraries, request):
     plant = getattr(request, 'param', 'linear')
     domain = module_domain_id()  # a new domain id on every call: one per test
     rrd = tmp_path / 'stream.rrd'
+    sensors = tmp_path / 'sensors.yaml'
+    sensors.write_text(SENSORS_YAML)
     env = ros_env_for(domain)
     proc = start_sim(env, tmp_path, plant=plant, time_mode='realtime', dt_s=DT_S, gust__model='uniform',
                      gust__seed=SEED, start_paused=True, command_timeout_s=COMMAND_TIMEOUT_S,
-                     markers_rate_hz=5.0, diagnostics_rate_hz=4.0, rerun__mode='file', rerun__path=str(rrd))
+                     markers_rate_hz=5.0, diagnostics_rate_hz=4.0, rerun__mode='file', rerun__path=str(rrd),
+                     sensors__file=str(sensors))
     ros = Ros(domain)
     try:
         rec = {
@@ -73,6 +84,9 @@ def stream(tmp_path, libraries, request):
             'markers': ros.record(ifc.MARKERS, keep=20),
             'diag': ros.record(ifc.DIAGNOSTICS, keep=50),
             'trim': ros.record(ifc.SURFACE_TRIM),
+            'imu_center': ros.record(ifc.imu_topic('imu/center_pod')),
+            'imu_tip': ros.record(ifc.imu_topic('imu/right_tip')),
+            'strain': ros.record(ifc.STRAIN),
         }
         assert proc.wait_for_log('ready in', STARTUP_S), proc.log()
         assert wait_until(lambda: ros.node.count_publishers(ifc.ODOM.name) > 0 and rec['trim'], 20)
@@ -128,6 +142,8 @@ def test_every_step_is_stamped_alike_on_every_topic_and_equals_the_library(strea
     ref = stream['ref']
     ref.reset()
     lay = ref.description.outputs
+    imu_ref, strain_ref = [], []
+    strain_index = [lay.load_names.index(n) for n in ('M2@16r', 'M1@16r')]
     nodes = np.array([int(n.split('@')[1][:-1]) - 1 for n in lay.load_names[:lay.n_sides]])
     for k, t in enumerate(expected):
         snap = ref.step()
@@ -147,6 +163,37 @@ def test_every_step_is_stamped_alike_on_every_topic_and_equals_the_library(strea
                                    snap.rigid[:6], rtol=1e-10, atol=1e-10)
         p = odom[t].pose.pose.position
         np.testing.assert_allclose([p.x, p.y, p.z], snap.position_m, rtol=1e-10, atol=1e-9)
+        imu_ref.append(snap.imu)
+        strain_ref.append(snap.load_values(strain_index))
+    _check_sensors(stream, np.array(imu_ref), np.array(strain_ref), dt_ns)
+
+
+def _check_sensors(stream, imu_ref, strain_ref, dt_ns):
+    """imu/<station> and wing/strain (noise off): frame, stamp t_k, the library's exact values of step
+    k - latency (IMU) and of every second step (strain), the labelled layout."""
+    from flexgust_ros.ros.conversions import stamp_ns, strain_labels
+
+    rec, ros = stream['rec'], stream['ros']
+    n = imu_ref.shape[0]
+    assert wait_until(lambda: len(rec['imu_tip']) >= n - IMU_LATENCY and len(rec['strain']) >= n // 2, 10)
+    with ros.lock:
+        got = {k: list(rec[k]) for k in ('imu_center', 'imu_tip', 'strain')}
+    stations = stream['ref'].description.imu_stations.names
+    for key, station in (('imu_center', 'center_pod'), ('imu_tip', 'right_tip')):
+        i = stations.index(station)
+        msgs = [m for _, m in got[key]][:n - IMU_LATENCY]
+        # the first sample is published IMU_LATENCY steps after it was taken, then one a step
+        assert [stamp_ns(m.header.stamp) for m in msgs] == [(k + IMU_LATENCY) * dt_ns for k in range(len(msgs))]
+        assert {m.header.frame_id for m in msgs} == {f'{station}_imu'}
+        assert list(msgs[0].linear_acceleration_covariance) == [0.0] * 9  # noise off: no noise variance
+        for k, m in enumerate(msgs):
+            a, w, q = m.linear_acceleration, m.angular_velocity, m.orientation
+            np.testing.assert_allclose([a.x, a.y, a.z, w.x, w.y, w.z, q.x, q.y, q.z, q.w], imu_ref[k, i, :10],
+                                       rtol=1e-9, atol=1e-9, err_msg=f'{station} at step {k + IMU_LATENCY}')
+    strain = [m for _, m in got['strain']][:n // 2]
+    assert strain_labels(strain[0]) == ('M2@16r', 'M1@16r')
+    for j, m in enumerate(strain):
+        np.testing.assert_allclose(m.data, strain_ref[2 * j], rtol=1e-10, atol=1e-8)
 
 
 @timeout(30)
@@ -161,7 +208,8 @@ def test_every_topic_has_the_documented_type_and_layout(stream):
     # the graph as the node made it: every topic and service of the interface module with its type
     # and QoS (docs/ros-interface.md documents the same table, tests/test_ros_interface_docs.py)
     types = dict(ros.node.get_topic_names_and_types())
-    for topic in ifc.TOPICS:
+    imu = [ifc.imu_topic(f'imu/{n}') for n in ref.description.imu_stations.names]  # the node has a sensors file
+    for topic in [t for t in ifc.TOPICS if t is not ifc.IMU] + imu:
         assert topic.type_name in types.get(topic.path(), []), (topic.path(), types.get(topic.path()))
         if topic.direction == 'published':
             (info,) = ros.node.get_publishers_info_by_topic(topic.path())
