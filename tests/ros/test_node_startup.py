@@ -65,3 +65,18 @@ def test_a_trim_failure_ends_the_node(ros_env, tmp_path):
     assert res.returncode == 2
     line = _one_error_line(res)
     assert 'no level trim at 2 m/s' in line
+
+
+@timeout(90)
+@pytest.mark.parametrize('text, expect', [
+    ('sensors:\n  imu: {rate_hz: 100.0}\n', "unknown key 'imu.rate_hz'"),
+    ('sensors:\n  strain: {sample_rate_hz: 30.0}\n', 'sensors.strain.sample_rate_hz = 30: expected a divisor'),
+])
+def test_a_bad_sensors_file_ends_the_node_and_writes_nothing(ros_env, tmp_path, text, expect):
+    bad = tmp_path / 'sensors.yaml'
+    bad.write_text(text)
+    res = _run(ros_env, tmp_path, f'sensors.file:={bad}', 'rerun.mode:=file', f'rerun.path:={tmp_path / "run.rrd"}')
+    assert res.returncode == 2
+    line = _one_error_line(res)
+    assert 'cannot start' in line and expect in line, line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['sensors.yaml']  # no recording begun
