@@ -247,3 +247,23 @@ def test_cli_refuses_a_bad_sensor_file_with_one_line(tmp_path):
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and "sample_rate_hz = 33" in lines[0], p.stderr
     assert list(tmp_path.iterdir()) == [bad]  # nothing half-written
+
+
+def test_cli_writes_the_sensor_samples_to_the_npz(tmp_path):
+    out = tmp_path / "run.npz"
+    p = subprocess.run([sys.executable, "-m", "flexgust_ros.cli", "simulate", "--duration-s", "0.2", "--gust-model",
+                        "none", "--sensors", str(REPO / "config" / "sensors.yaml"), "--npz", str(out)],
+                       capture_output=True, text=True, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    with np.load(out) as z:
+        assert z["imu"].shape == (20, 5, len(IMU_CHANNELS)) and z["strain"].shape == (20, 4)
+        assert list(z["imu_labels"]) == ["imu/left_pod", "imu/center_pod", "imu/right_pod", "imu/left_tip",
+                                         "imu/right_tip"]
+        np.testing.assert_allclose(z["imu_t_s"], 0.01 * np.arange(20))
+        # no gust: the centre pod's accelerometer reads g up to its noise (sigma 0.04 m/s^2 at 100 Hz)
+        g0 = 9.80665
+        f = z["imu"][:, 1, :3]
+        assert abs(np.linalg.norm(f, axis=1).mean() - g0) < 0.05
+        assert 0.01 < np.std(f[:, 2]) < 0.1
+        np.testing.assert_allclose(z["strain"][:, 0], z["loads"][:, 1, list(z["load_names"][60:120]).index("M2@16r")],
+                                   atol=50)

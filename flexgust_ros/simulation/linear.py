@@ -164,10 +164,12 @@ class _ImuRows:
     def values(self, zu, heading_rad):
         y = self.trim + self.rows @ zu
         n = self.n
-        s = y[:9 * n].reshape(n, 3, 3)
-        d = y[9 * n:].reshape(n, 2, 3)
-        return imu_kinematics(s[:, 0], s[:, 1], d[:, 0], d[:, 1], s[:, 2], self.offset_m, self.g0, heading_rad,
-                              self.trim_yaw_rad)
+        states = np.empty((n, 5, 3))
+        s = y[:9 * n].reshape(n, 3, 3)  # V, Omega, g
+        states[:, 0:2] = s[:, 0:2]
+        states[:, 4] = s[:, 2]
+        states[:, 2:4] = y[9 * n:].reshape(n, 2, 3)  # V', Omega'
+        return imu_kinematics(states, self.offset_m, self.g0, heading_rad, self.trim_yaw_rad)
 
 
 class LinearPlant(Plant):

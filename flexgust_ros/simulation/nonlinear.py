@@ -72,10 +72,9 @@ class _StateOutputs(SnapshotOutputs):
     def imu(self, x, rate, heading_rad):
         """Exact IMU values from x_k and the integrator's rate at t_k (that of the step that ended there)."""
         s = self.imu_stations
-        nodes = list(s.nodes)
-        V, W, g = (x[self.model.states.indices(f)[nodes]] for f in ("V", "Omega", "g"))
-        Vd, Wd = (rate[self.model.states.indices(f)[nodes]] for f in ("V", "Omega"))
-        return imu_kinematics(V, W, Vd, Wd, g, s.offset_m, self.model.g0, heading_rad, s.trim_yaw_rad)
+        states = np.stack([x[self.imu_index[0]], x[self.imu_index[1]], rate[self.imu_index[0]], rate[self.imu_index[1]],
+                           x[self.imu_index[2]]], axis=-2)
+        return imu_kinematics(states, s.offset_m, self.model.g0, heading_rad, s.trim_yaw_rad)
 
     def rigid(self, x):
         return x[..., self.rigid_cols] @ self.rigid_matrix.T
@@ -168,6 +167,8 @@ class NonlinearPlant(Plant):
         self._set_up_inputs(turbulence)
         self._outputs = _StateOutputs(op, d.outputs)
         self._outputs.imu_stations = d.imu_stations
+        self._outputs.imu_index = [self._outputs.model.states.indices(f)[list(d.imu_stations.nodes)]
+                                   for f in ("V", "Omega", "g")]
         self._start_x = None
         self.reset()
 

@@ -187,30 +187,35 @@ def imu_stations(model, trim_shape):
 
 
 # ---------------------------------------------------------------------------------------- kinematics
+_P1, _P2 = np.array([1, 2, 0]), np.array([2, 0, 1])
+
+
 def _cross(a, b):
-    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+    """a x b over the last axis (few numpy calls: a per-step cost of the node)."""
+    return a[..., _P1] * b[..., _P2] - a[..., _P2] * b[..., _P1]
 
 
 def quaternion_zyx(roll, pitch, heading):
     """(..., 4) x y z w of R_z(heading) R_y(-pitch) R_x(roll) (pitch nose up, the rotation of
     :func:`~.kinematics.body_to_flight`)."""
-    cr, sr = np.cos(0.5 * roll), np.sin(0.5 * roll)
-    cp, sp = np.cos(-0.5 * pitch), np.sin(-0.5 * pitch)
-    ch, sh = np.cos(0.5 * heading), np.sin(0.5 * heading)
-    return np.stack([sr * cp * ch - cr * sp * sh, cr * sp * ch + sr * cp * sh, cr * cp * sh - sr * sp * ch,
-                     cr * cp * ch + sr * sp * sh], axis=-1)
+    half = 0.5 * np.stack(np.broadcast_arrays(roll, -np.asarray(pitch), heading), axis=-1)
+    c, s = np.cos(half), np.sin(half)
+    cr, cp, ch = c[..., 0], c[..., 1], c[..., 2]
+    sr, sp, sh = s[..., 0], s[..., 1], s[..., 2]
+    a, b, cc, d = cp * ch, sp * sh, sp * ch, cp * sh
+    return np.stack([sr * a - cr * b, cr * cc + sr * d, cr * d - sr * cc, cr * a + sr * b], axis=-1)
 
 
-def imu_kinematics(V, W, Vdot, Wdot, g, offset_m, g0, heading_rad, trim_yaw_rad):
+def imu_kinematics(states, offset_m, g0, heading_rad, trim_yaw_rad):
     """What IMUs rigidly attached at the stations read, exactly (module docstring).
 
     Parameters
     ----------
-    V, W, Vdot, Wdot, g : ndarray, shape (..., n, 3)
-        Beam components at each station's node: velocity [m/s], angular velocity [rad/s], their time
-        derivatives, the gravity direction [-] (unit at the nonlinear state).
+    states : ndarray, shape (..., n, 5, 3)
+        Beam components at each station's node of V [m/s], Omega [rad/s], their time derivatives
+        V', Omega', and the gravity direction g [-] (unit at the nonlinear state), in this order.
     offset_m : ndarray, shape (n, 3)
+        [m] each station's offset from its node (beam components).
     g0 : float
         [m/s^2] gravity.
     heading_rad : float or ndarray (...)
@@ -224,20 +229,20 @@ def imu_kinematics(V, W, Vdot, Wdot, g, offset_m, g0, heading_rad, trim_yaw_rad)
         pitch from the local gravity direction, heading = the reference node's + the trim yaw), then the
         station's velocity and the gravity direction in its FLU frame.
     """
-    r = offset_m
-    v_point = V + _cross(W, r)
-    f = Vdot + _cross(Wdot, r) + _cross(W, v_point) - g0 * g
-    out = np.empty(np.shape(V)[:-1] + (len(IMU_TRUTH),))
-    out[..., 0:3] = f @ TO_FLU.T
-    out[..., 10:13] = v_point @ TO_FLU.T
-    out[..., 3:6] = W @ TO_FLU.T
-    gf = g @ TO_FLU.T
-    out[..., 13:16] = gf
-    gx, gy, gz = gf[..., 0], gf[..., 1], gf[..., 2]
-    norm = np.sqrt(gx * gx + gy * gy + gz * gz)
-    roll = np.arctan2(-gy, -gz)
-    pitch = np.arcsin(np.clip(-gx / norm, -1.0, 1.0))
-    out[..., 6:10] = quaternion_zyx(roll, pitch, np.asarray(heading_rad)[..., None] + trim_yaw_rad)
+    # in FLU from the start: a cross product of two vectors turned alike is the turned cross product
+    s = np.asarray(states) @ TO_FLU.T
+    r = np.asarray(offset_m) @ TO_FLU.T
+    V, W, Vd, g = s[..., 0, :], s[..., 1, :], s[..., 2, :], s[..., 4, :]
+    c = _cross(s[..., 1:4:2, :], r[:, None, :])  # Omega x r, Omega' x r
+    out = np.empty(s.shape[:-2] + (len(IMU_TRUTH),))
+    v = out[..., 10:13]
+    np.add(V, c[..., 0, :], out=v)
+    out[..., 0:3] = Vd + c[..., 1, :] + _cross(W, v) - g0 * g
+    out[..., 3:6] = W
+    out[..., 13:16] = g
+    gx, gy, gz = g[..., 0], g[..., 1], g[..., 2]
+    pitch = np.arcsin(np.clip(-gx / np.sqrt(gx * gx + gy * gy + gz * gz), -1.0, 1.0))
+    out[..., 6:10] = quaternion_zyx(np.arctan2(-gy, -gz), pitch, np.asarray(heading_rad)[..., None] + trim_yaw_rad)
     return out
 
 
@@ -255,9 +260,9 @@ class _Channel:
 
     n_per_sample: int
     latency: int
-    white_std: np.ndarray  # per sample
-    bias_std: np.ndarray  # per sample
-    noisy: np.ndarray  # bool mask of the channels that carry noise (the IMU orientation does not)
+    white_std: np.ndarray  # per sample, of the noisy channels
+    bias_std: np.ndarray  # per sample, of the noisy channels
+    noisy: slice  # the channels that carry noise (the IMU orientation does not)
     ring: np.ndarray  # (buffer + 1, n_channels)
     bias: np.ndarray = field(default=None)
 
@@ -368,22 +373,21 @@ class SensorModel:
         on = 1.0 if settings.noise else 0.0
         n_i = len(lay.imu_names)
         fs_i, fs_s = imu.sample_rate_hz, strain.sample_rate_hz
-        w = np.zeros((n_i, 10))
-        b = np.zeros((n_i, 10))
+        w = np.zeros((n_i, 6))
+        b = np.zeros((n_i, 6))
         w[:, 0:3] = on * imu.accel_noise_density_m_per_s2_per_sqrt_hz * math.sqrt(fs_i)
         w[:, 3:6] = on * imu.gyro_noise_density_rad_per_s_per_sqrt_hz * math.sqrt(fs_i)
         b[:, 0:3] = on * imu.accel_bias_random_walk_m_per_s3_per_sqrt_hz / math.sqrt(fs_i)
         b[:, 3:6] = on * imu.gyro_bias_random_walk_rad_per_s2_per_sqrt_hz / math.sqrt(fs_i)
-        noisy = np.zeros((n_i, 10), dtype=bool)
-        noisy[:, 0:6] = True
         buf = settings.latency_buffer_steps + 1
-        self._imu = _Channel(lay.imu_steps, lay.imu_latency_steps, w, b, noisy, np.zeros((buf, n_i, 10)))
+        self._imu = _Channel(lay.imu_steps, lay.imu_latency_steps, w, b, slice(0, 6),
+                             np.zeros((buf, n_i, len(IMU_CHANNELS))))
         n_s = len(lay.strain_labels)
         self._strain = _Channel(
             lay.strain_steps, lay.strain_latency_steps,
             np.full(n_s, on * strain.moment_noise_density_n_m_per_sqrt_hz * math.sqrt(fs_s)),
             np.full(n_s, on * strain.moment_bias_random_walk_n_m_per_sqrt_s / math.sqrt(fs_s)),
-            np.ones(n_s, dtype=bool), np.zeros((buf, n_s)))
+            slice(None), np.zeros((buf, n_s)))
         self._imu_sel = np.asarray(lay.imu_index, dtype=int)
         self.reset(generators)
 
@@ -397,12 +401,12 @@ class SensorModel:
         slot = k % ch.ring.shape[0]
         if k % ch.n_per_sample == 0:
             if self.settings.noise:
-                # the bias walks once per sample: the first sample has zero bias
-                value = exact + ch.bias + ch.white_std * rng.standard_normal(exact.shape)
-                ch.bias = ch.bias + ch.bias_std * rng.standard_normal(exact.shape)
-                ch.ring[slot] = np.where(ch.noisy, value, exact)
-            else:
-                ch.ring[slot] = exact
+                # one draw for the white noise and the bias step; the bias walks once per sample, so the
+                # first sample has zero bias
+                z = rng.standard_normal((2,) + ch.bias.shape)
+                exact[..., ch.noisy] += ch.bias + ch.white_std * z[0]
+                ch.bias += ch.bias_std * z[1]
+            ch.ring[slot] = exact
         j = k - ch.latency
         if j >= 0 and j % ch.n_per_sample == 0:
             return ch.ring[j % ch.ring.shape[0]].copy(), j
@@ -416,8 +420,9 @@ class SensorModel:
         """The :class:`SensorSample` published at step ``k`` (the snapshot of that step); advances the
         noise only at the steps that take a sample, so call it at every step in order."""
         take_imu, take_strain = self.wants(k)
+        # (copies: the noise is added in place)
         imu_exact = snapshot.imu[self._imu_sel, :len(IMU_CHANNELS)] if take_imu else None
-        strain_exact = snapshot.load_values(self.layout.strain_index) if take_strain else None
+        strain_exact = np.array(snapshot.load_values(self.layout.strain_index), dtype=float) if take_strain else None
         dt = self.description.dt_s
         imu, ji = self._measure(self._imu, self._rng_imu, imu_exact, k)
         strain, js = self._measure(self._strain, self._rng_strain, strain_exact, k)
