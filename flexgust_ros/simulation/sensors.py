@@ -187,63 +187,63 @@ def imu_stations(model, trim_shape):
 
 
 # ---------------------------------------------------------------------------------------- kinematics
-_P1, _P2 = np.array([1, 2, 0]), np.array([2, 0, 1])
-
-
-def _cross(a, b):
-    """a x b over the last axis (few numpy calls: a per-step cost of the node)."""
-    return a[..., _P1] * b[..., _P2] - a[..., _P2] * b[..., _P1]
-
-
 def quaternion_zyx(roll, pitch, heading):
-    """(..., 4) x y z w of R_z(heading) R_y(-pitch) R_x(roll) (pitch nose up, the rotation of
-    :func:`~.kinematics.body_to_flight`)."""
-    half = 0.5 * np.stack(np.broadcast_arrays(roll, -np.asarray(pitch), heading), axis=-1)
-    c, s = np.cos(half), np.sin(half)
-    cr, cp, ch = c[..., 0], c[..., 1], c[..., 2]
-    sr, sp, sh = s[..., 0], s[..., 1], s[..., 2]
-    a, b, cc, d = cp * ch, sp * sh, sp * ch, cp * sh
-    return np.stack([sr * a - cr * b, cr * cc + sr * d, cr * d - sr * cc, cr * a + sr * b], axis=-1)
+    """(x, y, z, w) of R_z(heading) R_y(-pitch) R_x(roll) (pitch nose up, the rotation of
+    :func:`~.kinematics.body_to_flight`), scalars."""
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(-0.5 * pitch), math.sin(-0.5 * pitch)
+    ch, sh = math.cos(0.5 * heading), math.sin(0.5 * heading)
+    a, b, c, d = cp * ch, sp * sh, sp * ch, cp * sh
+    return sr * a - cr * b, cr * c + sr * d, cr * d - sr * c, cr * a + sr * b
 
 
 def imu_kinematics(states, offset_m, g0, heading_rad, trim_yaw_rad):
-    """What IMUs rigidly attached at the stations read, exactly (module docstring).
+    """What IMUs rigidly attached at the stations read at one step, exactly (module docstring).
 
     Parameters
     ----------
-    states : ndarray, shape (..., n, 5, 3)
+    states : ndarray, shape (n, 5, 3)
         Beam components at each station's node of V [m/s], Omega [rad/s], their time derivatives
         V', Omega', and the gravity direction g [-] (unit at the nonlinear state), in this order.
     offset_m : ndarray, shape (n, 3)
         [m] each station's offset from its node (beam components).
     g0 : float
         [m/s^2] gravity.
-    heading_rad : float or ndarray (...)
+    heading_rad : float
         Heading of the reference node; each station adds its trim yaw ``trim_yaw_rad`` (n,).
 
     Returns
     -------
-    ndarray, shape (..., n, 16)
+    ndarray, shape (n, 16)
         :data:`IMU_TRUTH`: specific force [m/s^2] and angular velocity [rad/s] in the station's FLU
         frame, the station frame's orientation in the flight frame (``odom``) as a quaternion (roll and
         pitch from the local gravity direction, heading = the reference node's + the trim yaw), then the
         station's velocity and the gravity direction in its FLU frame.
+
+    Plain float arithmetic: for a handful of stations it is several times faster than numpy's calls
+    on 3-vectors, and it runs at every sample step of the node.
     """
-    # in FLU from the start: a cross product of two vectors turned alike is the turned cross product
-    s = np.asarray(states) @ TO_FLU.T
-    r = np.asarray(offset_m) @ TO_FLU.T
-    V, W, Vd, g = s[..., 0, :], s[..., 1, :], s[..., 2, :], s[..., 4, :]
-    c = _cross(s[..., 1:4:2, :], r[:, None, :])  # Omega x r, Omega' x r
-    out = np.empty(s.shape[:-2] + (len(IMU_TRUTH),))
-    v = out[..., 10:13]
-    np.add(V, c[..., 0, :], out=v)
-    out[..., 0:3] = Vd + c[..., 1, :] + _cross(W, v) - g0 * g
-    out[..., 3:6] = W
-    out[..., 13:16] = g
-    gx, gy, gz = g[..., 0], g[..., 1], g[..., 2]
-    pitch = np.arcsin(np.clip(-gx / np.sqrt(gx * gx + gy * gy + gz * gz), -1.0, 1.0))
-    out[..., 6:10] = quaternion_zyx(np.arctan2(-gy, -gz), pitch, np.asarray(heading_rad)[..., None] + trim_yaw_rad)
-    return out
+    # FLU components from the start (x = b2, y = -b1, z = b3): a cross product of two vectors turned
+    # alike is the turned cross product
+    out = []
+    heading = float(heading_rad)
+    for (V, W, Vd, Wd, g), r, yaw in zip(states.tolist(), np.asarray(offset_m).tolist(), trim_yaw_rad.tolist()):
+        vx, vy, vz = V[1], -V[0], V[2]
+        wx, wy, wz = W[1], -W[0], W[2]
+        ax, ay, az = Vd[1], -Vd[0], Vd[2]
+        bx, by, bz = Wd[1], -Wd[0], Wd[2]
+        gx, gy, gz = g[1], -g[0], g[2]
+        rx, ry, rz = r[1], -r[0], r[2]
+        # v = V + Omega x r; f = V' + Omega' x r + Omega x v - g0 g
+        px, py, pz = vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx
+        fx = ax + by * rz - bz * ry + wy * pz - wz * py - g0 * gx
+        fy = ay + bz * rx - bx * rz + wz * px - wx * pz - g0 * gy
+        fz = az + bx * ry - by * rx + wx * py - wy * px - g0 * gz
+        norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+        pitch = math.asin(min(1.0, max(-1.0, -gx / norm)))
+        q = quaternion_zyx(math.atan2(-gy, -gz), pitch, heading + yaw)
+        out.append((fx, fy, fz, wx, wy, wz) + q + (px, py, pz, gx, gy, gz))
+    return np.array(out)
 
 
 # ---------------------------------------------------------------------------------------- measurement
