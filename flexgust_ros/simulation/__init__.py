@@ -11,6 +11,7 @@ Modules
 :mod:`.kinematics`   attitude, heading and position of the reference node
 :mod:`.gust_system`  the modal system of the linearized aircraft with its Sears filters
 :mod:`.linear`       :class:`LinearPlant`
+:mod:`.sensors`      IMUs and strain gauges: exact values of a snapshot, the sampled, noisy, delayed measurement
 :mod:`.statistics`   frequency-domain prediction, sampled-system RMS, sampling errors, :class:`BatchRms`
 
 Start with :func:`build_simulator`::
