@@ -3,7 +3,7 @@
 Times, in one process, after trim and linearization of the base case (centre pod 250 lb):
 
 (a) the whole of Table 2 (non-uniform, uniform and discrete gusts at L = 2500 and 500 ft, plus the
-    gust on strip 25) together with the spanwise RMS of M2, F3, M1 and v_z (Fig. 4) for both
+    gust on strip 25) together with the spanwise RMS of M2, F3, M1, v_z and V3 (Fig. 4) for both
     length scales: ``modal_analysis`` + ``modal_response`` + ``response_statistics_many``
     (``check_grid=False``), against one dense eigendecomposition with left and right vectors of
     the equilibrated pencil, ``scipy.linalg.eig(-B, A)`` — both of the full 831-state pencil and of

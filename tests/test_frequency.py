@@ -231,6 +231,22 @@ def test_spanwise_rms_is_mirror_symmetric_for_a_symmetric_gust(base, spanwise):
     assert vz.unit == "m/s" and len(vz.names) == n_nodes and vz.unit_us == "ft/s"
 
 
+def test_flu_outputs_are_the_reference_nodes_beam_frame_velocities(base):
+    """``u v w p q r`` (the simulation's rigid-body names) are V and Omega of the reference node mapped
+    to body FLU (x = b2 forward, y = -b1, z = b3 up): the frequency domain and the simulation compare
+    ``w`` with the body-frame vertical velocity V3 of Fig. 4(d)."""
+    from flexgust_ros.analysis.outputs import outputs
+    from flexgust_ros.simulation.gust_system import flu_rows
+
+    lin, _ = base
+    ref = lin.model.geometry.reference_node + 1
+    flu = outputs(list("uvwpqr"), lin).C
+    beam = outputs([f"V2@{ref}", f"V1@{ref}", f"V3@{ref}", f"W2@{ref}", f"W1@{ref}", f"W3@{ref}"], lin).C
+    np.testing.assert_array_equal(flu, beam * np.array([1, -1, 1, 1, -1, 1])[:, None])
+    np.testing.assert_array_equal(flu, flu_rows(lin)[0][:6])  # the simulation's rigid-body rows
+    assert outputs(["w", "q"], lin).units == ("m/s", "rad/s")
+
+
 def test_spanwise_rms_agrees_with_table2_at_midspan(table, spanwise):
     d = spanwise["M2"]
     for model in ("non_uniform", "uniform", "discrete"):

@@ -151,6 +151,23 @@ def test_table2(paper_table):
     check(rows)
 
 
+def test_fig4d_vertical_velocities(paper_linear, paper_modes):
+    """The Fig. 4(d) comparison: RMS ranges along the span of the inertial vz and the body-frame V3 for
+    the three models, their shares below the band edge, and the quasi-static gains."""
+    vg = _tool("validation_gust")
+    stored = SECTIONS["gust"]["fig4d"]
+    table = paper_table2(paper_linear, paper_modes, spanwise=("vz", "V3"), check_grid=False)
+    ours = vg.vertical_velocity_comparison(table, paper_linear, paper_modes)
+    rows = []
+    for model, e in stored["models"].items():
+        for q in ("vz", "V3"):
+            for key in ("rms_ft_s", "slow_share", "above_band_rms_ft_s"):
+                rows += [(f"{model} {q} {key} {end}", ours["models"][model][q][key][i], e[q][key][i])
+                         for i, end in enumerate(("min", "max"))]
+        rows += [(f"{model} {k}", ours["models"][model][k], v) for k, v in e.items() if isinstance(v, float)]
+    check(rows)
+
+
 def test_table2_unit_normal(paper_linear, paper_modes):
     stored = SECTIONS["gust"]["table2_unit_normal"]
     table = paper_table2(paper_linear, paper_modes, projection=GustProjection.NORMAL, check_grid=False)
@@ -245,11 +262,15 @@ def test_a_five_percent_change_of_any_pinned_figure_fails():
 # ---------------------------------------------------------------------------------------------
 
 
-def _nonlinear_tool():
-    """tools/validation_nonlinear.py, the section's own functions and settings."""
+def _tool(name):
+    """The module tools/<name>.py: a section's own functions and settings."""
     if str(ROOT / "tools") not in sys.path:
         sys.path.insert(0, str(ROOT / "tools"))
-    return importlib.import_module("validation_nonlinear")
+    return importlib.import_module(name)
+
+
+def _nonlinear_tool():
+    return _tool("validation_nonlinear")
 
 
 def _one_cos_cases(amplitude_ft):

@@ -29,7 +29,7 @@ from flexgust_ros.cli import figures
 from flexgust_ros.analysis.frequency import (
     DEFAULT_PROJECTION, GustCase, GustProjection, modal_response, response_statistics_many, strip_geometry)
 from flexgust_ros.analysis.gust_tables import (
-    FIG4_QUANTITIES, PAPER_MODELS, PAPER_TABLE2_LB_FT, coherence_curves, paper_table2, spanwise_rms, strip_sweep, strip_transfer)
+    FIG4_QUANTITIES, PAPER_MODELS, PAPER_SIGMA_MPS, PAPER_TABLE2_LB_FT, coherence_curves, paper_table2, spanwise_rms, strip_sweep, strip_transfer)
 from flexgust_ros.analysis.linearize import linearize
 from flexgust_ros.analysis.modes import modal_analysis
 from flexgust_ros.analysis.outputs import midspan_name
@@ -305,6 +305,107 @@ def _projection_text(change):
 # ---------------------------------------------------------------------------------------------
 
 
+#: [rad/s] the band split of the Fig. 4(d) comparison: below it the quasi-static response and the
+#: slow real modes, above it the phugoid (0.40 rad/s) and the structure
+SLOW_BAND_RADPS = 0.1
+#: [ft/s] Fig. 4(d) of the paper as read off the plot: three nearly flat curves in this range (axis 0-0.5)
+PAPER_FIG4D_FT_S = (0.3, 0.4)
+
+
+def vertical_velocity_comparison(table, lin, ma):
+    """Fig. 4(d) twice: the inertial vertical velocity vz and the body-frame V3 (deformed frame) of every
+    node for the three models at L = 2500 ft, with the share of each variance below
+    :data:`SLOW_BAND_RADPS`, the RMS of the band above it, and the gain |V3 / w_g| of the uniform gust at
+    the lowest frequency of the grid (the quasi-static limit)."""
+    from flexgust_ros.analysis.spectra import von_karman_psd
+
+    U = lin.model.aircraft.flight.airspeed_m_per_s
+    ref = lin.model.geometry.reference_node + 1
+    out = {"slow_band_radps": SLOW_BAND_RADPS, "paper_ft_s": list(PAPER_FIG4D_FT_S), "models": {}}
+    for model in PAPER_MODELS:
+        st = table.statistics[table.index(model, 2500.0)]
+        w = st.omega_radps
+        row = {}
+        for q in ("vz", "V3"):
+            d = table.spanwise[q]
+            rms = d.of(model, 2500.0) / FT_M
+            slow = np.array([_variance_fraction(st, n, 0.0, SLOW_BAND_RADPS) for n in d.names])
+            fast = rms * np.sqrt(1.0 - slow)
+            row[q] = {"rms_ft_s": [float(rms.min()), float(rms.max())],
+                      "slow_share": [float(slow.min()), float(slow.max())],
+                      "above_band_rms_ft_s": [float(fast.min()), float(fast.max())]}
+        if model == "uniform":
+            k = st.names.index(f"V3@{ref}")
+            gust = von_karman_psd(w[:1], PAPER_SIGMA_MPS, 2500.0 * FT_M, U)[0]
+            row["quasi_static_gain_V3"] = float(np.sqrt(st.psd[0, k] / gust))
+            row["quasi_static_omega_radps"] = float(w[0])
+            kz = st.names.index(f"vz@{ref}")
+            row["quasi_static_gain_vz"] = float(np.sqrt(st.psd[0, kz] / gust))
+        if model == "non_uniform":  # what a lower integration limit at the band edge would do to Table 2
+            mid = midspan_name(lin)
+            share = _variance_fraction(st, mid, 0.0, SLOW_BAND_RADPS)
+            row["midspan_M2_above_band_lb_ft"] = float(st[mid] * LB_FT * math.sqrt(1.0 - share))
+            row["midspan_M2_paper_lb_ft"] = float(PAPER_TABLE2_LB_FT[("non_uniform", 2500.0)])
+        out["models"][model] = row
+    out["phugoid_per_s"] = _phugoid(ma)
+    return out
+
+
+def vertical_velocity_text(c):
+    """The Markdown of :func:`vertical_velocity_comparison`."""
+    lo, hi = c["paper_ft_s"]
+    band = c["slow_band_radps"]
+    rows = []
+    for model, r in c["models"].items():
+        cells = [model.replace("_", "-")]
+        for q in ("vz", "V3"):
+            e = r[q]
+            cells += [f"{e['rms_ft_s'][0]:.2f}–{e['rms_ft_s'][1]:.2f}",
+                      f"{100 * e['slow_share'][0]:.0f}–{100 * e['slow_share'][1]:.0f} %",
+                      f"{e['above_band_rms_ft_s'][0]:.2f}–{e['above_band_rms_ft_s'][1]:.2f}"]
+        rows.append(cells)
+    m = c["models"]
+    nu, un, di = (m[k]["V3"]["rms_ft_s"] for k in ("non_uniform", "uniform", "discrete"))
+    fast_nu = m["non_uniform"]["V3"]["above_band_rms_ft_s"]
+    fast_un = m["uniform"]["V3"]["above_band_rms_ft_s"]
+    slow_nu = m["non_uniform"]["V3"]["slow_share"]
+    g = m["uniform"]
+    ph = c["phugoid_per_s"]
+    lines = ["### Fig. 4(d): which vertical velocity", "",
+             "The paper's Fig. 4(d) is titled 'vertical velocity' without saying in which frame. Two candidates, both "
+             "outputs of the frequency domain (`vz@N`, `V3@N`) and of the simulation (`vz@N` at every node; `w`, the "
+             "reference node's body FLU velocity, is its `V3`): the inertial vertical velocity (up) and the body-frame "
+             "velocity V3 along the deformed section's normal b3, the velocity measure of the paper's intrinsic "
+             "formulation. RMS along the span for σ_w = 1 ft/s, L = 2500 ft, with the share of the variance below "
+             f"{band:g} rad/s and the RMS of the band above it:", "",
+             *_md_table(["model", "vz [ft/s]", f"vz share < {band:g} rad/s", f"vz above {band:g} rad/s [ft/s]",
+                         "V3 [ft/s]", f"V3 share < {band:g} rad/s", f"V3 above {band:g} rad/s [ft/s]"], rows), "",
+             f"Paper (read off Fig. 4(d), whose axis ends at 0.5 ft/s): three nearly flat curves at {lo:g}–{hi:g} ft/s.",
+             "",
+             f"- The paper most likely plotted V3. Its axis ends at 0.5 ft/s, below every value of our vz "
+             f"({min(r['vz']['rms_ft_s'][0] for r in m.values()):.2f}–{max(r['vz']['rms_ft_s'][1] for r in m.values()):.2f} ft/s); "
+             "V3 is a state of the intrinsic formulation the paper writes its equations in (all measure numbers in "
+             "the deformed frame), and it is as flat along the span as the paper's curves.",
+             f"- Ours disagrees in level: V3 is {nu[0]:.2f}–{nu[1]:.2f} ft/s (non-uniform) and {un[0]:.2f}–{un[1]:.2f} "
+             f"ft/s (uniform), {nu[0] / hi:.1f}–{nu[1] / lo:.1f}× the paper's; the discrete model's {di[0]:.2f}–{di[1]:.2f} "
+             "ft/s lies in the paper's range.",
+             f"- The excess sits below {band:g} rad/s, well under the phugoid "
+             f"(λ = {ph[0]:+.4f} ± {abs(ph[1]):.4f}i 1/s): {100 * slow_nu[0]:.0f}–{100 * slow_nu[1]:.0f} % of the "
+             f"non-uniform V3 variance. Above {band:g} rad/s V3 is {fast_nu[0]:.2f}–{fast_nu[1]:.2f} ft/s (non-uniform) "
+             f"and {fast_un[0]:.2f}–{fast_un[1]:.2f} ft/s (uniform), the paper's level. The gust enters, as in the "
+             "paper, only as strip lift; in a slow gust the aircraft settles to a new equilibrium in which the "
+             "body-frame velocity carries a large part of the gust and the inertial path little of it (uniform gust "
+             f"at {g['quasi_static_omega_radps']:g} rad/s: |V3/w_g| = {g['quasi_static_gain_V3']:.3f}, "
+             f"|vz/w_g| = {g['quasi_static_gain_vz']:.3f}), and the Von Kármán spectrum at L = 2500 ft puts most of "
+             "its variance at these frequencies. A response this slow (periods over a minute) is what the "
+             "frequency-domain RMS weighs most and what a plot of 0–10 rad/s does not show; a lower integration "
+             f"limit near {band:g} rad/s in the paper would explain its level, but would also lower our non-uniform "
+             f"Table 2 value to {m['non_uniform']['midspan_M2_above_band_lb_ft']:.0f} lb-ft against the paper's "
+             f"{m['non_uniform']['midspan_M2_paper_lb_ft']:g}, so that alone does not explain it. We report the "
+             "disagreement as it is; no parameter was changed for it.", ""]
+    return lines
+
+
 def _fig_link(figures_dir, path):
     return f"{Path(figures_dir).name}/{Path(path).name}"
 
@@ -410,8 +511,8 @@ def gust_section(lines: list, data: dict, figures_dir: Path, log=print) -> None:
           f"Output: {mid}, the flatwise bending moment on the right side "
           f"of the midspan node. The response is evaluated in modal form ({ma.eigenvalues.size} finite modes, "
           f"{len(table.statistics[0].names)} outputs) on {table.omega_radps.size} frequencies from "
-          f"{table.omega_radps[0]:g} to {table.omega_radps[-1]:g} rad/s; Table 2 and the four spanwise "
-          f"distributions of Fig. 4 took {t_table:.1f} s including the grid check.", ""]
+          f"{table.omega_radps[0]:g} to {table.omega_radps[-1]:g} rad/s; Table 2 and the spanwise "
+          f"distributions of Fig. 4 (five quantities: vz and V3 for panel d) took {t_table:.1f} s including the grid check.", ""]
     L += ["### Table 2: midspan bending moment RMS for a unit gust RMS", ""]
     rows_t = []
     for e, c in zip(table.entries, change["cells"]):
@@ -493,19 +594,17 @@ def gust_section(lines: list, data: dict, figures_dir: Path, log=print) -> None:
                 "strip), (d) PSD of the midspan M2 (log axis).",
         "fig3": "Fig. 3: (a) midspan M2 PSD for gusts on strips 16, 20, 24, 27, 30; (b) RMS of the midspan M2 against "
                 "the gust strip; (c) normalised Houbolt–Sen cross-spectra; (d) midspan M2 PSD for the three models.",
-        "fig4": "Fig. 4: spanwise RMS of M2, F3, M1 and v_z for the three models, L = 2500 ft (loads on both sides of "
+        "fig4": "Fig. 4: spanwise RMS of M2, F3, M1 and the vertical velocity (inertial v_z solid, body-frame V3 dashed) for the three models, L = 2500 ft (loads on both sides of "
                 "every node, so pod discontinuities at 40 and 200 ft show as steps).",
         "fig5": "Fig. 5: spanwise RMS bending moment for centre pods of 250, 150 and 50 lb (non-uniform, L = 2500 ft).",
     }
     for k, p in figs.items():
         L += [f"![{captions[k]}]({_fig_link(figures_dir, p)})", "", f"*{captions[k]}*", ""]
-    vz = table.spanwise["vz"]
-    vz_nu = vz.of("non_uniform", 2500.0) / FT_M
-    L += [f"Notes. PSD panels use a logarithmic axis: the responses peak sharply below 0.5 rad/s, which the paper's "
-          f"linear, clipped axes hide. The vertical-velocity RMS (Fig. 4(d)) is nearly constant along the span as in "
-          f"the paper but its level is {vz_nu.min():.2f}–{vz_nu.max():.2f} ft/s against the paper's 0.3–0.4 ft/s "
-          f"(non-uniform), i.e. more rigid-body heave, consistent with a lightly damped phugoid "
-          f"(λ = {ma.first('phugoid').eigenvalue.real:+.4f} ± {abs(ma.first('phugoid').eigenvalue.imag):.4f}i 1/s).", ""]
+    L += ["Notes. PSD panels use a logarithmic axis: the responses peak sharply below 0.5 rad/s, which the paper's "
+          "linear, clipped axes hide.", ""]
+    fig4d = vertical_velocity_comparison(table, lin, ma)
+    L += vertical_velocity_text(fig4d)
+    data["fig4d"] = fig4d
 
     # --- data ------------------------------------------------------------------------------------
     cells = ", ".join(f"{e.gust_model} L={e.length_scale_ft:g} ft {e.rms_us:.1f}/{e.paper_us:g} "

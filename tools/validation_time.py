@@ -28,8 +28,9 @@ from flexgust_ros.simulation import (LinearPlant, OperatingPoint, TurbulenceSett
                                      transient_s)
 from flexgust_ros.units import FT_M, UNIT_KEYS
 
-NAMES = ("M2@16r", "F3@16r", "vz@31")
-LABELS = ("midspan bending moment", "midspan shear", "tip vertical velocity")
+#: ``w``: the reference node's body-frame vertical velocity (its V3, the candidate of Fig. 4(d))
+NAMES = ("M2@16r", "F3@16r", "vz@31", "w")
+LABELS = ("midspan bending moment", "midspan shear", "tip vertical velocity", "midspan body-frame vertical velocity")
 #: (length scale [ft], seed, dt [s], record [h]): the slow test's two records and one at the node's dt
 CASES = ((2500.0, 20060638, 0.05, 24.0), (500.0, 1638, 0.05, 24.0), (2500.0, 7, 0.01, 1.0))
 #: the acceptance of the time-domain check: within this many standard errors (their meaning:

@@ -11,7 +11,7 @@ function                   paper
                            (Houbolt-Sen), uniform and spanwise-discrete gust at L = 2500 and
                            500 ft, plus the gust on strip 25 only (Sec. III.A text); optionally the
                            spanwise distributions of Fig. 4 from the same frequency sweep
-:func:`spanwise_rms`       Figs. 4-5: RMS of M2, F3, M1 and v_z at every node side, against the
+:func:`spanwise_rms`       Figs. 4-5: RMS of M2, F3, M1, v_z and V3 at every node side, against the
                            beam station from the left tip
 :func:`strip_sweep`        Fig. 3(a)-(b): response to the gust on each strip alone
 :func:`strip_transfer`     Fig. 2(a)-(c): gust PSD, |H_fg|^2 and |H_xf|^2 of one strip
@@ -70,8 +70,10 @@ PAPER_TABLE2_LB_FT = {
     ("non_uniform", 500.0): 1019.0, ("uniform", 500.0): 187.0, ("discrete", 500.0): 1374.0,
     ("strip:25", 2500.0): 145.0,
 }
-#: the quantities of Fig. 4: flatwise bending moment, shear force, twisting moment, vertical velocity
-FIG4_QUANTITIES = ("M2", "F3", "M1", "vz")
+#: the quantities of Fig. 4: flatwise bending moment, shear force, twisting moment, vertical velocity;
+#: Fig. 4(d)'s "vertical velocity" twice, inertial (vz) and body-frame (V3, the deformed frame's
+#: velocity measure of the paper's intrinsic formulation), since the paper does not say which
+FIG4_QUANTITIES = ("M2", "F3", "M1", "vz", "V3")
 
 def _ft(length_m):
     return float(length_m) / FT_M

@@ -7,7 +7,10 @@ the deformed frame (M1 twisting, M2 flatwise bending, M3 chordwise bending, F3 s
 ``"M2@16r"``: node 16 (1-based from the left tip, as in the paper's figures), right side.
 ``vz@n``: inertial vertical velocity (up) of node n, v_z = -(g . V)/|g| with the nodal gravity
 state, so its perturbation is exact without attitude states.  ``V1..V3@n``, ``W1..W3@n``: body
-velocities and angular rates in the node frame.
+velocities and angular rates in the node frame (b1 along the beam to the right, b2 forward, b3 up,
+deformed).  ``u v w p q r``: the reference node's V and Omega in body FLU (x forward = b2, y left =
+-b1, z up = b3, :data:`BEAM_TO_FLU`), the names the simulation uses for them; so ``w`` is ``V3`` of
+the reference node, the body-frame vertical velocity.
 
 ``midspan_bending_moment`` is the paper's Table 2 quantity: M2 on the right side of the midspan
 node, "to the right of the centre pod" (docs/physics.md#midspan-bending-moment).
@@ -26,6 +29,12 @@ from .linearize import LinearModel
 LOAD_QUANTITIES = ("M1", "M2", "M3", "F1", "F2", "F3")
 UNITS = {"M": "N m", "F": "N", "V": "m/s", "W": "rad/s", "vz": "m/s"}
 _PATTERN = re.compile(r"^(M[123]|F[123])@(\d+)([lr])$|^(V[123]|W[123]|vz)@(\d+)$")
+#: body FLU = BEAM_TO_FLU @ (b1, b2, b3) of the reference node (b1 right, b2 forward, b3 up)
+BEAM_TO_FLU = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+BEAM_TO_FLU.flags.writeable = False
+#: the reference node's velocity and angular rate in body FLU: (name, state field, FLU axis)
+FLU_OUTPUTS = {name: (field, axis) for field, names in (("V", "uvw"), ("Omega", "pqr"))
+               for axis, name in enumerate(names)}
 
 
 @dataclass(frozen=True)
@@ -72,13 +81,17 @@ def output_row(name, lin: LinearModel):
     """One row of C for output ``name`` (see module docstring)."""
     m = lin.model
     st = m.states
+    row = np.zeros(st.size)
     canonical = resolve(name, lin)
+    if canonical in FLU_OUTPUTS:
+        field, axis = FLU_OUTPUTS[canonical]
+        row[st.indices(field)[m.geometry.reference_node]] = BEAM_TO_FLU[axis]
+        return row, UNITS["V" if field == "V" else "W"]
     match = _PATTERN.match(canonical)
     if not match:
         raise InputError(f"unknown output {name!r}: expected e.g. 'M2@16r' (M1..M3, F1..F3 at node N, side l/r), "
-                         "'vz@31', 'V3@16', 'W1@16', or an alias midspan_bending_moment, midspan_shear, "
+                         "'vz@31', 'V3@16', 'W1@16', u v w p q r (reference node, body FLU), or an alias midspan_bending_moment, midspan_shear, "
                          "midspan_twisting_moment, tip_vz, midspan_vz")
-    row = np.zeros(st.size)
     if match.group(1):
         q, node, side = match.group(1), int(match.group(2)), match.group(3)
         _check_node(node, m, name)

@@ -198,6 +198,9 @@ def _spanwise_rows(d, length_scale_ft):
 def plot_spanwise(spanwise, path, *, length_scale_ft=2500.0, quantities=("M2", "F3", "M1", "vz")):
     """Fig. 4: RMS of each quantity along the span (beam station from the left tip) for every model.
 
+    When ``spanwise`` also holds ``V3`` (the body-frame vertical velocity), it is drawn dashed in the
+    panel of ``vz``, the inertial one: the paper's Fig. 4(d) does not say which it shows.
+
     Parameters
     ----------
     spanwise : dict of str -> SpanwiseRMS
@@ -210,13 +213,16 @@ def plot_spanwise(spanwise, path, *, length_scale_ft=2500.0, quantities=("M2", "
     for k, (a, q) in enumerate(zip(ax.flat, quantities)):
         d = spanwise[q]
         unit_us, f = us_unit(d.unit)
-        for n, i in enumerate(_spanwise_rows(d, length_scale_ft)):
-            a.plot(d.station_ft, d.rms[i] * f, color=_COLOURS[n % len(_COLOURS)], label=model_label(str(d.cases[i].spec)))
+        overlay = ((spanwise["V3"], "--", " (V3, body frame)"),) if q == "vz" and "V3" in spanwise else ()
+        for dd, style, suffix in ((d, "-", " (vz, inertial)" if overlay else ""),) + overlay:
+            for n, i in enumerate(_spanwise_rows(dd, length_scale_ft)):
+                a.plot(dd.station_ft, dd.rms[i] * f, style, color=_COLOURS[n % len(_COLOURS)],
+                       label=model_label(str(dd.cases[i].spec)) + suffix)
         a.set_xlim(0, d.station_ft.max())
         a.set_ylim(bottom=0)
         a.set_xlabel("spanwise distance from the left tip (ft)")
         a.set_ylabel(f"{_QUANTITY_LABEL.get(q, 'RMS ' + q)} ({unit_us})")
-        a.set_title(f"({letters[k]}) {q}", fontsize=9)
+        a.set_title(f"({letters[k]}) {q}" + (" and V3" if overlay else ""), fontsize=9)
         a.grid(alpha=0.3)
         a.legend(fontsize=7)
     fig.suptitle(f"Spanwise RMS response for a unit gust, L = {length_scale_ft:g} ft (cf. Patil & Taylor Fig. 4)",

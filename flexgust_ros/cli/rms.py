@@ -33,8 +33,8 @@ projection         ()                    'normal' or 'vertical'
 description        ()                    this table as text
 =================  ====================  ================================================
 
-Outputs are the ``--output`` only, or with ``--spanwise`` also every point of the M2, F3, M1 and
-v_z distributions.  Integrating ``psd_si`` over ``omega_radps`` (trapezoid, plus
+Outputs are the ``--output`` only, or with ``--spanwise`` also every point of the M2, F3, M1,
+vz and V3 distributions.  Integrating ``psd_si`` over ``omega_radps`` (trapezoid, plus
 psd[0] * omega[0] for the flat band below the grid) gives ``rms_si ** 2``.
 """
 
@@ -68,7 +68,7 @@ def add_parser(sub):
     p.add_argument("--projection", choices=("normal", "vertical"), default="vertical",
                    help="a vertical gust projected on each strip's normal (default: the physical model) or a "
                         "unit gust normal to every strip (the paper's literal reading)")
-    p.add_argument("--spanwise", action="store_true", help="also RMS of M2, F3, M1 and vz along the span")
+    p.add_argument("--spanwise", action="store_true", help="also RMS of M2, F3, M1, vz and V3 along the span")
     p.add_argument("--psd", metavar="FILE", help="write the PSDs to an .npz file")
     p.add_argument("--png", metavar="DIR", help="write figures (PNG) into DIR")
     return p

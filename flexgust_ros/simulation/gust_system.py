@@ -42,7 +42,7 @@ from ..analysis import propagation
 from ..analysis.frequency import DEFAULT_PROJECTION, static_feedthrough, strip_geometry
 from ..analysis.linearize import LinearModel
 from ..analysis.modes import ModalAnalysis
-from ..analysis.outputs import outputs, spanwise_names
+from ..analysis.outputs import BEAM_TO_FLU, outputs, spanwise_names
 from ..analysis.sears import sears_state_space
 from ..model.shape import deformed_shape
 from .geometry import geometry_outputs, linear_rows
@@ -84,7 +84,7 @@ def flu_rows(lin: LinearModel):
     """Rows mapping the reference node's V, Omega, g (beam frame b1 right, b2 fwd, b3 up) to FLU."""
     st = lin.model.states
     ref = lin.model.geometry.reference_node
-    to_flu = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # FLU = P b
+    to_flu = BEAM_TO_FLU
     rows = []
     for field_name in ("V", "Omega", "g"):
         idx = st.indices(field_name)[ref]
