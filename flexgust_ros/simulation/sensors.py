@@ -21,7 +21,7 @@ accelerometer reads the specific force
 
 (at rest in level flight +g0 along the local up axis), a gyro reads Omega.  Station frame: FLU at
 the station, x forward along the local chord (b2), y left (-b1), z up (b3), the rotation
-``TO_FLU`` that the body frame of the reference node uses too (:func:`~.gust_system.flu_rows`).
+:data:`~flexgust_ros.analysis.outputs.BEAM_TO_FLU` that the body frame of the reference node uses too.
 
 Noise model (per channel, the convention of IMU calibration tools such as Kalibr): a white noise
 density sigma_w [unit/sqrt(Hz)] gives a sample standard deviation sigma_w sqrt(f_s) at the sample
@@ -36,11 +36,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..analysis.outputs import BEAM_TO_FLU
 from ..config import build_from_mapping, read_yaml
 from ..errors import ConfigError
 
-#: body/station FLU components from beam components (b1 right along the span, b2 forward, b3 up)
-TO_FLU = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 #: the wing-tip IMU stations (the pods' come from the aircraft file)
 TIP_STATIONS = ("left_tip", "right_tip")
 #: topic-style label of a station's IMU
@@ -180,7 +179,7 @@ def imu_stations(model, trim_shape):
     C_ref = trim_shape.node_frame[ref]
     yaw = []
     for n in nodes:
-        R = (TO_FLU @ C_ref.T @ trim_shape.node_frame[n] @ TO_FLU.T)  # station FLU -> reference body FLU
+        R = (BEAM_TO_FLU @ C_ref.T @ trim_shape.node_frame[n] @ BEAM_TO_FLU.T)  # station FLU -> reference body FLU
         yaw.append(math.atan2(R[1, 0], R[0, 0]))
     return ImuStations(names=tuple(model.pod_names) + TIP_STATIONS, nodes=nodes, offset_m=offsets,
                        trim_yaw_rad=np.array(yaw))
