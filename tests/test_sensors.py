@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import subprocess
 import sys
 from pathlib import Path
@@ -44,13 +42,12 @@ def test_trim_specific_force_is_g_up_the_local_deformed_frame(paper_operating_po
     assert np.all(np.abs(np.linalg.norm(f, axis=1) - g0) < 1e-6 * g0)
     np.testing.assert_allclose(f, -g0 * imu[:, G], atol=1e-6 * g0)
     # in the flight frame it points straight up at every station (orientation and force agree)
-    R = body_to_flight(np.zeros(3))  # identity; the station rotation comes from its quaternion
     for row in imu:
         x, y, z, w = row[Q]
         Rq = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-        np.testing.assert_allclose(R @ Rq @ row[F], [0.0, 0.0, g0], atol=1e-6 * g0)
+        np.testing.assert_allclose(Rq @ row[F], [0.0, 0.0, g0], atol=1e-6 * g0)
     assert np.abs(imu[:, W]).max() < 1e-12
     # the stations are not all alike: the wing bends up to the tips at trim (dihedral seen by the IMUs)
     assert np.ptp(imu[:, COL["f_y"]]) > 0.1 * g0
@@ -209,6 +206,24 @@ def test_noise_is_seeded_and_separate_from_the_gust_stream(description):
     assert not np.array_equal(a[10].imu, c[10].imu)
     imu_rng, _ = sensor_generators(4)
     assert not np.array_equal(imu_rng.standard_normal(8), np.random.default_rng(4).standard_normal(8))
+    # a reset with the seed's generators repeats the noise (what the node's reset does)
+    model, first = _run(description, settings, 30, seed=4)
+    model.reset(sensor_generators(4))
+    n_imu = len(description.imu_stations.names)
+    again = [model.update(_stub_snapshot(description, k, n_imu), k) for k in range(30)]
+    assert all(np.array_equal(x.imu, y.imu) and np.array_equal(x.strain, y.strain) for x, y in zip(first, again))
+
+
+def test_sensors_do_not_change_the_gust_of_a_seed(paper_operating_point):
+    settings = SimulationSettings(turbulence=TurbulenceSettings(model=TurbulenceModel.NON_UNIFORM, seed=3))
+    plain = build_simulator(paper_operating_point, settings)
+    with_sensors = build_simulator(paper_operating_point, settings)
+    model = SensorModel(with_sensors.description, SensorSettings(), sensor_generators(3))
+    for k in range(50):
+        a, b = plain.step(), with_sensors.step()
+        model.update(b, k)
+        np.testing.assert_array_equal(a.gust_mps, b.gust_mps)
+        np.testing.assert_array_equal(a.rigid, b.rigid)
 
 
 # ---------------------------------------------------------------------------------------- the sensor file
