@@ -282,3 +282,38 @@ def test_cli_writes_the_sensor_samples_to_the_npz(tmp_path):
         assert 0.01 < np.std(f[:, 2]) < 0.1
         np.testing.assert_allclose(z["strain"][:, 0], z["loads"][:, 1, list(z["load_names"][60:120]).index("M2@16r")],
                                    atol=50)
+
+
+def test_node_session_samples_restarts_and_rebuilds_its_sensors(paper_operating_point):
+    """The node's SimSession (plain Python): a sample per step from its snapshots, the same samples
+    after a reset, sensors rebuilt on the simulator of a retrim (seeded from its gust seed)."""
+    import types
+
+    from flexgust_ros.ros.session import SimSession
+
+    def built(seed):
+        sim = build_simulator(paper_operating_point, SimulationSettings(
+            turbulence=TurbulenceSettings(model=TurbulenceModel.UNIFORM, seed=seed)))
+        return types.SimpleNamespace(sim=sim)
+
+    session = SimSession(built(2), [""], ("a", "b", "c"), lambda *a: None, lambda exc: None)
+    session.set_sensors(SensorSettings(imu=ImuSettings(latency_steps=1)))
+
+    def samples(n):
+        out = []
+        for _ in range(n):
+            snap, _ = session.step(0)
+            s = session.sensor_sample
+            out.append(None if s.imu is None else s.imu.copy())
+            assert snap is not None
+        return out
+
+    first = samples(10)
+    assert first[0] is None and all(s is not None for s in first[1:])  # one step of latency
+    session.sim.reset()
+    session.restart()
+    assert all(np.array_equal(a, b) for a, b in zip(first[1:], samples(10)[1:]))  # the same noise again
+    session.adopt(built(9), "off")
+    assert session.sensors.description is session.sim.description
+    other = samples(10)
+    assert not np.array_equal(other[5], first[5])  # another seed: another noise (and gust)
