@@ -15,7 +15,8 @@ sensors:
     gyro_noise_density_rad_per_s_per_sqrt_hz: 3.3937e-4
     gyro_bias_random_walk_rad_per_s2_per_sqrt_hz: 3.8785e-5
   strain:                     # wing/strain: std_msgs/Float64MultiArray, one moment per bridge
-    stations: [M2@16r, M1@16r, M2@9l, M2@23r]   # M1 torsion, M2/M3 bending at a node side
+    # M1 torsion, M2/M3 bending at a node side: midspan, and bending at +-56 ft (nodes 9 and 23)
+    stations: [M2@16r, M1@16r, M2@9l, M2@23r]
     sample_rate_hz: 100.0
     latency_steps: 0
     moment_noise_density_n_m_per_sqrt_hz: 0.5

@@ -53,8 +53,6 @@ IMU_CHANNELS = ("f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z", "q_x", "q_
 IMU_TRUTH = IMU_CHANNELS + ("v_x", "v_y", "v_z", "g_x", "g_y", "g_z")
 #: spawn key of the sensors' seed sequence (the gust stream uses the seed itself: the two never overlap)
 SENSOR_SPAWN_KEY = 0x5E5
-#: the default sensor file
-DEFAULT_SENSORS_FILE = "sensors.yaml"
 
 
 # ---------------------------------------------------------------------------------------- settings
@@ -79,7 +77,9 @@ class ImuSettings:
 class StrainSettings:
     """The strain-gauge bridges, each calibrated to one moment at one load station."""
 
-    stations: tuple[str, ...] = ("M2@16r", "M1@16r", "M2@9l", "M2@23r")  #: load labels (M1, M2, M3 at a node side)
+    #: load labels (M1, M2, M3 at a node side): bending and torsion at midspan, bending at +-56 ft (nodes 9
+    #: and 23, between the inner motors and the outer pods)
+    stations: tuple[str, ...] = ("M2@16r", "M1@16r", "M2@9l", "M2@23r")
     sample_rate_hz: float = 100.0
     latency_steps: int = 0
     moment_noise_density_n_m_per_sqrt_hz: float = 0.5
