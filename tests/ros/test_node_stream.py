@@ -60,14 +60,24 @@ def libraries():
 
 
 @pytest.fixture
+def sensors_on():
+    """Requested by a test whose ``stream`` node has the sensors of :data:`SENSORS_YAML` (the other
+    tests' nodes have none, so that their timing bounds see the node they were written for)."""
+    return True
+
+
+@pytest.fixture
 def stream(tmp_path, libraries, request):
-    """A node of the linear plant, or of ``request.param`` (indirect parametrization)."""
+    """A node of the linear plant, or of ``request.param`` (indirect parametrization); with sensors
+    when the test requests ``sensors_on``."""
     require_rclpy()
     plant = getattr(request, 'param', 'linear')
     domain = module_domain_id()  # a new domain id on every call: one per test
     rrd = tmp_path / 'stream.rrd'
-    sensors = tmp_path / 'sensors.yaml'
-    sensors.write_text(SENSORS_YAML)
+    sensors = ''
+    if 'sensors_on' in request.fixturenames:
+        sensors = tmp_path / 'sensors.yaml'
+        sensors.write_text(SENSORS_YAML)
     env = ros_env_for(domain)
     proc = start_sim(env, tmp_path, plant=plant, time_mode='realtime', dt_s=DT_S, gust__model='uniform',
                      gust__seed=SEED, start_paused=True, command_timeout_s=COMMAND_TIMEOUT_S,
@@ -84,10 +94,10 @@ def stream(tmp_path, libraries, request):
             'markers': ros.record(ifc.MARKERS, keep=20),
             'diag': ros.record(ifc.DIAGNOSTICS, keep=50),
             'trim': ros.record(ifc.SURFACE_TRIM),
-            'imu_center': ros.record(ifc.imu_topic('imu/center_pod')),
-            'imu_tip': ros.record(ifc.imu_topic('imu/right_tip')),
-            'strain': ros.record(ifc.STRAIN),
         }
+        if sensors:
+            rec.update(imu_center=ros.record(ifc.imu_topic('imu/center_pod')),
+                       imu_tip=ros.record(ifc.imu_topic('imu/right_tip')), strain=ros.record(ifc.STRAIN))
         assert proc.wait_for_log('ready in', STARTUP_S), proc.log()
         assert wait_until(lambda: ros.node.count_publishers(ifc.ODOM.name) > 0 and rec['trim'], 20)
         time.sleep(0.5)  # let every subscription match before the first step
@@ -110,7 +120,7 @@ def _by_stamp(records, stamp_of):
 
 @timeout(60)
 @pytest.mark.parametrize('stream', ['linear', 'nonlinear'], indirect=True)
-def test_every_step_is_stamped_alike_on_every_topic_and_equals_the_library(stream):
+def test_every_step_is_stamped_alike_on_every_topic_and_equals_the_library(stream, sensors_on):
     """Given the node and the library with the same settings (either plant), when N steps run
     without commands, seen from this independent client: the odom, wing/loads and gust/velocity of
     each step carry the same stamp, which is that step's /clock; paired by that stamp, the loads,
@@ -197,7 +207,7 @@ def _check_sensors(stream, imu_ref, strain_ref, dt_ns):
 
 
 @timeout(30)
-def test_every_topic_has_the_documented_type_and_layout(stream):
+def test_every_topic_has_the_documented_type_and_layout(stream, sensors_on):
     from sensor_msgs.msg import PointField
     from visualization_msgs.msg import Marker
 
