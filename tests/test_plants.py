@@ -287,3 +287,95 @@ def test_predicted_statistics(sim):
     with pytest.raises(InputError, match="deterministic"):
         sim.predicted_statistics()
     sim.set_turbulence(TurbulenceSettings(seed=SEED))
+
+
+# ---------------------------------------------------------------------------------------------
+# 6. Gust preview
+# ---------------------------------------------------------------------------------------------
+
+PREVIEW_S = 0.5  # 50 steps of 0.01 s
+
+
+def _gust_and_preview(sim, n):
+    snaps = [sim.step() for _ in range(n)]
+    return np.array([s.gust_mps for s in snaps]), np.array([s.gust_preview_mps for s in snaps])
+
+
+@pytest.mark.parametrize("gust", [
+    dict(model=TurbulenceModel.NON_UNIFORM),
+    dict(model=TurbulenceModel.ONE_MINUS_COSINE, amplitude_mps=FT_M, gradient_m=30 * FT_M, start_s=1.0)],
+    ids=["non_uniform", "one_minus_cosine"])
+def test_the_preview_at_t_is_the_gust_applied_at_t_plus_the_preview_time_bit_for_bit(sim, gust):
+    """Given a preview of T = 50 dt, the snapshot's preview at step k equals the gust of step k + 50
+    exactly (per step, after a batch run, after a reset with another seed), and the applied gust is
+    the one of the same run without a preview."""
+    p = round(PREVIEW_S / sim.description.dt_s)
+    try:
+        sim.set_turbulence(TurbulenceSettings(seed=SEED, **gust))
+        plain, none = _gust_and_preview(sim, 300)
+        assert all(v is None for v in none)  # no preview asked: none given
+        sim.set_turbulence(TurbulenceSettings(seed=SEED, preview_time_s=PREVIEW_S, **gust))
+        g, w = _gust_and_preview(sim, 300)
+        assert np.array_equal(g, plain)  # the look-ahead changes no applied gust
+        assert np.array_equal(w[:-p], g[p:])
+        if gust["model"] is TurbulenceModel.ONE_MINUS_COSINE:
+            # the front reaches the wing at 1 s: the preview sees it at 0.5 s, before any gust acts
+            assert np.all(g[:100] == 0) and np.all(w[:50] == 0) and w[50:100].max() > 0.1 * FT_M
+        else:
+            assert np.std(g) > 0.1 * FT_M and np.unique(g[-1]).size == g.shape[1]  # non-uniform along the span
+        # a batch run between steps keeps the stream and the preview aligned
+        sim.reset()
+        sim.run(137)
+        g2, w2 = _gust_and_preview(sim, 120)
+        assert np.array_equal(g2, g[137:257]) and np.array_equal(w2, w[137:257])
+        # a reset with another seed: another encounter, the same equality
+        sim.reset(seed=SEED + 1)
+        g3, w3 = _gust_and_preview(sim, 200)
+        assert np.array_equal(w3[:-p], g3[p:])
+        if gust["model"] is TurbulenceModel.NON_UNIFORM:
+            assert not np.array_equal(g3, g[:200])
+    finally:
+        sim.set_turbulence(TurbulenceSettings(seed=SEED))
+
+
+def test_preview_noise_is_white_with_its_sigma_and_changes_neither_gust_nor_seed(sim):
+    """Preview noise of 0.1 m/s: the applied gust is that of the noise-free run bit for bit; the
+    preview minus the exact future gust has mean 0, the asked standard deviation and no correlation
+    from step to step or strip to strip; the same seed repeats it."""
+    p, n, sigma = round(PREVIEW_S / sim.description.dt_s), 1500, 0.1
+    try:
+        sim.set_turbulence(TurbulenceSettings(seed=SEED, preview_time_s=PREVIEW_S))
+        g0, w0 = _gust_and_preview(sim, n)
+        sim.set_turbulence(TurbulenceSettings(seed=SEED, preview_time_s=PREVIEW_S, preview_noise_mps=sigma))
+        g, w = _gust_and_preview(sim, n)
+        assert np.array_equal(g, g0)
+        e = w[:-p] - g[p:]
+        m = e.size
+        assert abs(e.mean()) < 5 * sigma / np.sqrt(m)
+        assert abs(e.std() / sigma - 1) < 5 / np.sqrt(2 * m)
+        r_time = np.corrcoef(e[:-1].ravel(), e[1:].ravel())[0, 1]
+        r_span = np.corrcoef(e[:, :-1].ravel(), e[:, 1:].ravel())[0, 1]
+        r_gust = np.corrcoef(e.ravel(), g[p:].ravel())[0, 1]
+        assert max(abs(r_time), abs(r_span), abs(r_gust)) < 5 / np.sqrt(m)
+        sim.reset()
+        g1, w1 = _gust_and_preview(sim, 100)
+        assert np.array_equal(w1, w[:100]) and np.array_equal(g1, g[:100])
+    finally:
+        sim.set_turbulence(TurbulenceSettings(seed=SEED))
+
+
+def test_a_preview_that_is_not_a_whole_number_of_steps_is_refused(sim):
+    with pytest.raises(InputError, match=r"preview_time_s = 0.505 s is not a multiple of the step dt = 0.01 s"):
+        sim.set_turbulence(TurbulenceSettings(seed=SEED, preview_time_s=0.505))
+    assert sim.turbulence_settings.preview_time_s == 0  # refused: nothing changed
+    assert sim.step().gust_preview_mps is None
+    with pytest.raises(InputError, match="not a multiple"):
+        SimulationSettings(dt_s=0.01, turbulence=TurbulenceSettings(preview_time_s=0.015))
+    for bad in (-0.1, float("nan"), float("inf")):
+        with pytest.raises(InputError, match="preview_time_s"):
+            TurbulenceSettings(preview_time_s=bad)
+    with pytest.raises(InputError, match="preview_noise_mps"):
+        TurbulenceSettings(preview_time_s=0.5, preview_noise_mps=-1.0)
+    with pytest.raises(InputError, match="preview_noise_mps = 0.1 with preview_time_s = 0"):
+        TurbulenceSettings(preview_noise_mps=0.1)
+    sim.reset()

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..analysis.turbulence import TurbulenceModel, make_turbulence
 from ..errors import InputError
-from .settings import TurbulenceSettings
+from .settings import TurbulenceSettings, preview_steps
 
 #: steps of gust drawn from the turbulence stream at a time by the per-step interface
 GUST_BLOCK_STEPS = 4096
@@ -103,6 +103,15 @@ class GustSource:
     Designing the turbulence kernels takes seconds; they are designed once and reused by every
     :meth:`reset` (a new seed is a new noise stream only) until the model, sigma or the length
     scale change.
+
+    Gust preview: with ``preview_time_s`` T = P dt > 0 the source draws the stream P steps ahead
+    of what it applies and, after each :meth:`next`, :attr:`preview_mps` is the row it will apply
+    P steps later: the field frozen in the air and convected at the airspeed reaches every strip
+    T later, which a sensor ahead of the wing (a lidar) measures.  The streams give the same rows
+    however they are split into calls, so the look-ahead changes no applied gust, and the
+    preview at step k is bit for bit the gust of step k + P (with the noise off).  The preview
+    noise comes from a generator spawned from the run's seed after the turbulence's own
+    (``Generator.spawn``), so turning it on changes neither the gust nor the preview's exact part.
     """
 
     def __init__(self, settings: TurbulenceSettings, strip_y_m, dt_s, airspeed_mps):
@@ -119,11 +128,10 @@ class GustSource:
     def n_strips(self):
         return self.strip_y_m.size
 
-    def _make_stream(self):
+    def _make_stream(self, rng):
         s = self.settings
         U = self.airspeed_mps
         if s.stochastic:
-            rng = np.random.default_rng(s.seed)
             if self._template is None:
                 self._template = make_turbulence(s.model, self.strip_y_m, self.dt_s, U, sigma_mps=s.sigma_mps,
                                                  length_scale_m=s.length_scale_m, rng=rng)
@@ -139,24 +147,55 @@ class GustSource:
         if settings is not None:
             if not isinstance(settings, TurbulenceSettings):
                 raise InputError(f"turbulence must be a TurbulenceSettings, got {type(settings).__name__}")
-            if settings.kernel_key() != self.settings.kernel_key():
-                self._template = None
-            self.settings = settings
-        self.stream = self._make_stream()
+        s = self.settings if settings is None else settings
+        self.preview_steps = preview_steps(s.preview_time_s, self.dt_s)  # before any change: refused, nothing changed
+        if s.kernel_key() != self.settings.kernel_key():
+            self._template = None
+        self.settings = s
+        rng = np.random.default_rng(s.seed)
+        self.stream = self._make_stream(rng)
+        # spawned after the stream's own children: the gust does not depend on whether it is drawn
+        self._noise = rng.spawn(1)[0] if s.preview_noise_mps > 0 else None
+        self._noise_mps = float(s.preview_noise_mps)
         self._buffer = np.zeros((0, self.n_strips))
         self._pos = 0
+        #: the preview (n_strips,) [m/s] of the step last returned by :meth:`next` (None: no preview)
+        self.preview_mps = None
+
+    def _ahead(self, n):
+        """At least ``n`` rows buffered from the next one on (drawn in blocks of GUST_BLOCK_STEPS)."""
+        have = self._buffer.shape[0] - self._pos
+        if have < n:
+            self._buffer = np.concatenate((self._buffer[self._pos:], self.stream.next(max(GUST_BLOCK_STEPS, n - have))))
+            self._pos = 0
 
     def next(self):
-        """The gust of the next step (n_strips,), drawn from the stream in blocks."""
-        if self._pos >= self._buffer.shape[0]:
-            self._buffer = self.stream.next(GUST_BLOCK_STEPS)
-            self._pos = 0
+        """The gust of the next step (n_strips,), drawn from the stream in blocks; with a preview
+        also sets :attr:`preview_mps`, the gust of the step P later (plus the preview noise)."""
+        p = self.preview_steps
+        if self._pos + p >= self._buffer.shape[0]:
+            self._ahead(p + 1)
         g = self._buffer[self._pos]
+        if p:
+            w = self._buffer[self._pos + p]
+            if self._noise is not None:
+                w = w + self._noise_mps * self._noise.standard_normal(self.n_strips)
+            self.preview_mps = w
         self._pos += 1
         return g
 
     def take(self, n):
-        """The gust of the next ``n`` steps (n, n_strips), continuing :meth:`next`."""
+        """The gust of the next ``n`` steps (n, n_strips), continuing :meth:`next` (a preview and its
+        noise advance alike; :attr:`preview_mps` is cleared: it belongs to no step of a block)."""
+        p = self.preview_steps
+        if p:
+            self._ahead(n + p)
+            out = self._buffer[self._pos:self._pos + n].copy()
+            self._pos += n
+            if self._noise is not None:
+                self._noise.standard_normal((n, self.n_strips))  # the noise of those steps, not needed
+            self.preview_mps = None
+            return out
         out = np.empty((n, self.n_strips))
         have = min(n, self._buffer.shape[0] - self._pos)
         out[:have] = self._buffer[self._pos:self._pos + have]

@@ -211,7 +211,8 @@ class LinearPlant(Plant):
             raise self._out_of_range(self._k, alpha)
         attitude, position = self._path.step(rigid)
         snap = Snapshot(self._k * self.dt_s, rigid=rigid, attitude_rad=attitude, position_m=position, gust_mps=gust,
-                        controls_rad=act.applied, thrust_n=self._thrust_view, state=zu, outputs=self._maps)
+                        controls_rad=act.applied, thrust_n=self._thrust_view, state=zu, outputs=self._maps,
+                        gust_preview_mps=self._gust.preview_mps)
         self._k += 1
         return snap
 

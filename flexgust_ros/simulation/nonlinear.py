@@ -188,7 +188,8 @@ class NonlinearPlant(Plant):
         rigid = self._outputs.rigid(x)
         attitude, position = self._path.step(rigid)
         snap = Snapshot(self._k * self.dt_s, rigid=rigid, attitude_rad=attitude, position_m=position, gust_mps=gust,
-                        controls_rad=act.applied, thrust_n=self._thrust_view, state=x, outputs=self._outputs)
+                        controls_rad=act.applied, thrust_n=self._thrust_view, state=x, outputs=self._outputs,
+                        gust_preview_mps=self._gust.preview_mps)
         try:
             self.engine.step(act.applied, self._thrust_view, gust)
         except FlexgustError as exc:

@@ -76,6 +76,10 @@ class Snapshot:
         Flight frame (x along the trim heading, y left, z up), integrated from the rigid velocities.
     gust_mps : ndarray, shape (n_strips,)
         Vertical gust velocity at each strip, held over the step.
+    gust_preview_mps : ndarray, shape (n_strips,), or None
+        The gust preview (``TurbulenceSettings.preview_time_s`` T > 0): the gust each strip meets at
+        t_k + T, i.e. the ``gust_mps`` of the snapshot T later (bit for bit without preview noise),
+        plus the preview noise; None without a preview.
     controls_rad : ndarray, shape (n_surfaces,)
         Applied deflections (after the actuator limits), held over the step.
     thrust_n : ndarray, shape (n_motors,)
@@ -92,10 +96,11 @@ class Snapshot:
     """
 
     __slots__ = ("t_s", "rigid", "attitude_rad", "position_m", "gust_mps", "controls_rad", "thrust_n",
-                 "_state", "_outputs", "_loads", "_vz", "_shape", "_geometry")
+                 "gust_preview_mps", "_state", "_outputs", "_loads", "_vz", "_shape", "_geometry")
 
     def __init__(self, t_s, loads=None, rigid=None, attitude_rad=None, position_m=None, gust_mps=None,
-                 controls_rad=None, thrust_n=None, vz_mps=None, shape_m=None, *, state=None, outputs=None):
+                 controls_rad=None, thrust_n=None, vz_mps=None, shape_m=None, *, state=None, outputs=None,
+                 gust_preview_mps=None):
         self.t_s = t_s
         self.rigid = rigid
         self.attitude_rad = attitude_rad
@@ -103,6 +108,7 @@ class Snapshot:
         self.gust_mps = gust_mps
         self.controls_rad = controls_rad
         self.thrust_n = thrust_n
+        self.gust_preview_mps = gust_preview_mps
         self._loads = loads
         self._vz = vz_mps
         self._shape = shape_m
