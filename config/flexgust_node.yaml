@@ -21,6 +21,8 @@
       seed: 1
       gradient_m: 30.0             # [m] 1-cos gust: gradient H (half the gust length)
       start_s: 1.0                 # [s] 1-cos gust: when its front reaches the reference node
+      preview_time_s: 0.0          # [s] gust/preview: the gust each strip meets this much later; 0 = off
+      preview_noise_mps: 0.0       # [m/s] white noise on gust/preview; 0 = exact
     surfaces: [flap_left_outer, flap_left_mid, flap_left_inner,
                flap_right_inner, flap_right_mid, flap_right_outer]   # order of control_surfaces/commands
     command_timeout_s: 0.5         # [s] sim time; stale commands fall back to trim; 0 = never

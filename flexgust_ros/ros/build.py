@@ -60,7 +60,10 @@ def build_simulation(settings: SimSettings, base_aircraft, reuse: OperatingPoint
     turb = TurbulenceSettings(model=TurbulenceModel(settings.gust_model), sigma_mps=settings.sigma_mps,
                               length_scale_m=settings.length_scale_m, seed=settings.seed,
                               amplitude_mps=settings.sigma_mps, gradient_m=settings.gradient_m,
-                              start_s=settings.start_s)
+                              start_s=settings.start_s, preview_time_s=settings.preview_time_s,
+                              preview_noise_mps=settings.preview_noise_mps)
+    # checked before the trim: a bad gust setting (e.g. a preview that is not a whole number of steps) fails at once
+    sim_settings = SimulationSettings(plant=PlantKind(settings.plant), dt_s=settings.dt_s, turbulence=turb)
     if reuse is not None:
         op = reuse
         log.append('trim, linear model and modes reused (aircraft unchanged)')
@@ -74,13 +77,14 @@ def build_simulation(settings: SimSettings, base_aircraft, reuse: OperatingPoint
         log.append(f'linearized: {op.lin.A.shape[0]} states ({tm["linearize"]:.1f} s)')
         log.append(f'modes: {Stability.of(op.modes).text()} ({tm["modes"]:.1f} s)')
     t0 = time.perf_counter()
-    sim = build_simulator(op, SimulationSettings(plant=PlantKind(settings.plant), dt_s=settings.dt_s, turbulence=turb))
+    sim = build_simulator(op, sim_settings)
     t1 = time.perf_counter()
     sim.step()
     sim.reset()
     log.append(f'integrator: dt {settings.dt_s:g} s, {sim.description.plant.value} plant, gust '
                f'{settings.gust_model} (sigma {settings.sigma_mps:g} m/s, L {settings.length_scale_m:g} m, seed '
-               f'{settings.seed}) ({t1 - t0:.1f} s; first step {time.perf_counter() - t1:.2f} s)')
+               f'{settings.seed}' + (f', preview {settings.preview_time_s:g} s' if settings.preview_time_s > 0 else '')
+               + f') ({t1 - t0:.1f} s; first step {time.perf_counter() - t1:.2f} s)')
     return Built(settings=settings, aircraft=aircraft, sim=sim, log=log)
 
 

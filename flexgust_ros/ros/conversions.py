@@ -41,6 +41,9 @@ layout is defined once, here, from the simulator's labels (:data:`LOAD_FIELDS`, 
     (the midpoint of its element's deformed end nodes, where ``wing/markers`` draws its gust arrow);
     ``w_gust`` [m/s] FLOAT64, the gust velocity normal to the strip
     (:data:`~flexgust_ros.simulation.GUST_QUANTITY`).
+``gust/preview``
+    The layout of ``gust/velocity`` (the strips where they are now), with ``w_gust`` the gust
+    preview: what each strip will meet ``preview_time_s`` later (the snapshot's ``gust_preview_mps``).
 
 The values are FLOAT64, as the simulator computes them: they are the exact state a controller is
 scored against, equal to the library's bit for bit (FLOAT64 is one of the datatypes of
@@ -276,7 +279,8 @@ class StateMessages:
         self.clock = Clock()
         self._loads = LoadCloud(load_names, load_station_m)
         self._gust = GustCloud(n_strips)
-        self.loads, self.gust = self._loads.msg, self._gust.msg
+        self._preview = GustCloud(n_strips)
+        self.loads, self.gust, self.preview = self._loads.msg, self._gust.msg, self._preview.msg
         self.surfaces = JointState()
         self.surfaces.name = list(surface_names)
         self.odom = Odometry()
@@ -290,6 +294,8 @@ class StateMessages:
         points = wing_points(snapshot.shape_m, snapshot.position_m)
         self._loads.fill(snapshot.loads, points, stamp)
         self._gust.fill(snapshot.gust_mps, points, stamp)
+        if snapshot.gust_preview_mps is not None:
+            self._preview.fill(snapshot.gust_preview_mps, points, stamp)
         self.surfaces.header.stamp = stamp
         self.surfaces.position = array.array('d', np.ascontiguousarray(snapshot.controls_rad, dtype=float).tobytes())
         o = self.odom

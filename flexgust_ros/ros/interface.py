@@ -123,6 +123,8 @@ CLOCK = _topic('/clock', 'rosgraph_msgs/msg/Clock', STATE_QOS)
 ODOM = _topic('odom', 'nav_msgs/msg/Odometry', STATE_QOS)
 LOADS = _topic('wing/loads', 'sensor_msgs/msg/PointCloud2', STATE_QOS)
 GUST = _topic('gust/velocity', 'sensor_msgs/msg/PointCloud2', STATE_QOS)
+#: only while the gust preview is on (parameter gust.preview_time_s > 0)
+GUST_PREVIEW = _topic('gust/preview', 'sensor_msgs/msg/PointCloud2', STATE_QOS)
 SURFACE_STATE = _topic('control_surfaces/state', 'sensor_msgs/msg/JointState', STATE_QOS)
 SURFACE_TRIM = _topic('control_surfaces/trim', 'sensor_msgs/msg/JointState', LATCHED_QOS)
 MARKERS = _topic('wing/markers', 'visualization_msgs/msg/MarkerArray', STATE_QOS)
@@ -138,11 +140,13 @@ THRUST = _topic('thrust/command', 'std_msgs/msg/Float64MultiArray', COMMAND_QOS,
 BATTERY_RELAY = Endpoint('flexgust_battery/command', 'sensor_msgs/msg/JointState', COMMAND_QOS, 'relay')
 
 #: every topic of the simulator, in the order of docs/ros-interface.md
-TOPICS = (CLOCK, ODOM, LOADS, GUST, SURFACE_STATE, SURFACE_TRIM, MARKERS, DIAGNOSTICS,
+TOPICS = (CLOCK, ODOM, LOADS, GUST, GUST_PREVIEW, SURFACE_STATE, SURFACE_TRIM, MARKERS, DIAGNOSTICS,
           COMMAND, COMMANDS, THRUST)
 #: the state topics published every step, in their per-step order (/clock first, odom carries the
 #: lockstep stamp a controller answers; the rest go out while it computes), all with the same stamp
-STEP_ORDER = (CLOCK, LOADS, ODOM, SURFACE_STATE, GUST)
+STEP_ORDER = (CLOCK, LOADS, ODOM, SURFACE_STATE, GUST, GUST_PREVIEW)
+#: published only when the simulator has them (the others always)
+OPTIONAL_TOPICS = (GUST_PREVIEW,)
 
 # services of the simulator (its own: ``~/``)
 SRV_COMPUTE_RMS = Endpoint('~/compute_rms', 'std_srvs/srv/Trigger', direction='service')

@@ -194,8 +194,12 @@ class FlexgustNode(Node):
     def _sim(self):
         return self._session.sim
 
+    def _previews(self):
+        """The simulator previews the gust (gust/preview is published)."""
+        return self._session.built.settings.preview_time_s > 0
+
     def _create_interfaces(self):
-        self._out = Outputs(self, self._sim.description)
+        self._out = Outputs(self, self._sim.description, self._previews())
         for topic, cb in ((ifc.COMMAND, self._on_command), (ifc.COMMANDS, self._on_commands),
                           (ifc.THRUST, self._on_thrust)):
             self.create_subscription(topic.type_class(), topic.name, cb, topic.qos.profile())
@@ -486,6 +490,7 @@ class FlexgustNode(Node):
         self._pending.clear()
         self._note_restart()
         self._session.adopt(result, self._p('rerun.mode'))
+        self._out.set_preview(self._previews())
         self._restart_time()
         self._out.static(self._sim.description, 0)
         self._kick()

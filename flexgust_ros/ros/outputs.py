@@ -18,22 +18,36 @@ class Outputs:
         Sizes of the messages (surfaces, load stations, strips, nodes, pods).
     """
 
-    def __init__(self, node, description):
-        from rclpy.event_handler import PublisherEventCallbacks
-
-        # No default QoS-event handlers: each one is a waitable the executor rebuilds its wait set
-        # with on every turn (the command subscriptions keep theirs).
-        self._pub = {t: node.create_publisher(t.type_class(), t.name, t.qos.profile(),
-                                              event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
-                     for t in ifc.TOPICS if t.direction == 'published'}
+    def __init__(self, node, description, preview=False):
+        self._node = node
+        self._pub = {t: self._publisher(t) for t in ifc.TOPICS
+                     if t.direction == 'published' and t not in ifc.OPTIONAL_TOPICS}
         d = description
         lay = d.outputs
         self.msgs = m = cv.StateMessages(d.surface_names, lay.load_names[:lay.n_sides], lay.load_station_m, d.n_strips)
         self._markers = cv.WingMarkers(d.n_nodes, d.pod_nodes, d.pod_hang_m, d.n_strips)
-        of = {ifc.CLOCK: m.clock, ifc.LOADS: m.loads, ifc.ODOM: m.odom, ifc.SURFACE_STATE: m.surfaces,
-              ifc.GUST: m.gust}
+        self._of = {ifc.CLOCK: m.clock, ifc.LOADS: m.loads, ifc.ODOM: m.odom, ifc.SURFACE_STATE: m.surfaces,
+                    ifc.GUST: m.gust, ifc.GUST_PREVIEW: m.preview}
+        self.set_preview(preview)
+
+    def _publisher(self, topic):
+        from rclpy.event_handler import PublisherEventCallbacks
+
+        # No default QoS-event handlers: each one is a waitable the executor rebuilds its wait set
+        # with on every turn (the command subscriptions keep theirs).
+        return self._node.create_publisher(topic.type_class(), topic.name, topic.qos.profile(),
+                                           event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+
+    def set_preview(self, on):
+        """``gust/preview`` exists while the simulator previews the gust (at start-up, and again
+        after each retrim: the publisher is made or destroyed)."""
+        pub = self._pub.get(ifc.GUST_PREVIEW)
+        if on and pub is None:
+            self._pub[ifc.GUST_PREVIEW] = self._publisher(ifc.GUST_PREVIEW)
+        elif not on and pub is not None:
+            self._node.destroy_publisher(self._pub.pop(ifc.GUST_PREVIEW))
         # the messages are refilled in place, so the (publisher, message) pairs are fixed
-        self._step = tuple((self._pub[t], of[t]) for t in ifc.STEP_ORDER)
+        self._step = tuple((self._pub[t], self._of[t]) for t in ifc.STEP_ORDER if t in self._pub)
 
     def step(self, snap, t_ns):
         """Every state topic of the step at sim time ``t_ns`` [ns], in :data:`.interface.STEP_ORDER`."""

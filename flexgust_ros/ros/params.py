@@ -107,6 +107,11 @@ def param_specs(center_pod_kg, airspeed_mps):
                   'by retrim', 'retrim', (0.1, 1e4)),
         ParamSpec('gust.start_s', 1.0, '[s] 1-cos gust: sim time at which the gust front reaches the reference '
                   'node; applied by retrim', 'retrim', (-1e4, 1e6)),
+        ParamSpec('gust.preview_time_s', 0.0, '[s] gust/preview: the gust each strip meets this much later (a '
+                  'multiple of dt_s); 0 = off, gust/preview not published; applied by retrim', 'retrim', (0.0, 100.0)),
+        ParamSpec('gust.preview_noise_mps', 0.0, '[m/s] standard deviation of white noise added to gust/preview '
+                  '(needs gust.preview_time_s > 0); 0 = the exact future gust; applied by retrim', 'retrim',
+                  (0.0, 10.0)),
         ParamSpec('surfaces', [''], 'order of the values of control_surfaces/commands (Float64MultiArray); '
                   '[] or [""] = every surface in aircraft-file order; a subset is allowed', 'restart'),
         ParamSpec('command_timeout_s', 0.5, '[s] sim time after which a surface or thrust command that was not '
@@ -209,6 +214,8 @@ class SimSettings:
     seed: int
     gradient_m: float = 30.0
     start_s: float = 1.0
+    preview_time_s: float = 0.0
+    preview_noise_mps: float = 0.0
 
     @classmethod
     def from_parameters(cls, aircraft_path, value):
@@ -216,7 +223,8 @@ class SimSettings:
         return cls(aircraft_path=str(aircraft_path), plant=value('plant'), center_pod_kg=value('center_pod_kg'),
                    airspeed_mps=value('airspeed_mps'), dt_s=value('dt_s'), gust_model=value('gust.model'),
                    sigma_mps=value('gust.sigma_mps'), length_scale_m=value('gust.length_scale_m'),
-                   seed=int(value('gust.seed')), gradient_m=value('gust.gradient_m'), start_s=value('gust.start_s'))
+                   seed=int(value('gust.seed')), gradient_m=value('gust.gradient_m'), start_s=value('gust.start_s'),
+                   preview_time_s=value('gust.preview_time_s'), preview_noise_mps=value('gust.preview_noise_mps'))
 
     @property
     def aircraft_key(self):
@@ -233,4 +241,6 @@ class SimSettings:
                'seed': self.seed}
         if self.gust_model == 'one_minus_cosine':
             out.update(gradient_m=self.gradient_m, start_s=self.start_s)
+        if self.preview_time_s > 0:
+            out.update(preview_time_s=self.preview_time_s, preview_noise_mps=self.preview_noise_mps)
         return out

@@ -65,3 +65,15 @@ def test_a_trim_failure_ends_the_node(ros_env, tmp_path):
     assert res.returncode == 2
     line = _one_error_line(res)
     assert 'no level trim at 2 m/s' in line
+
+
+@pytest.mark.parametrize('params, expect', [
+    (('gust.preview_time_s:=0.015',), 'preview_time_s = 0.015 s is not a multiple of the step dt = 0.01 s'),
+    (('gust.preview_noise_mps:=0.1',), 'preview_noise_mps = 0.1 with preview_time_s = 0'),
+])
+def test_a_bad_gust_preview_ends_the_node_before_the_trim(ros_env, tmp_path, params, expect):
+    res = _run(ros_env, tmp_path, *params)
+    assert res.returncode == 2
+    line = _one_error_line(res)
+    assert 'cannot start' in line and expect in line, line
+    assert 'trim:' not in res.stdout + res.stderr  # refused before the slow start-up

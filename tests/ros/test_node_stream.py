@@ -8,6 +8,7 @@ nonlinear plant too.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import json
 import math
 import re
@@ -30,6 +31,7 @@ SEED = 11
 DT_S = 0.01
 COMMAND_TIMEOUT_S = 0.3
 N_COMPARE = 300  # steps compared with the library
+PREVIEW_S = 0.5  # gust.preview_time_s of the stream's node: 50 steps
 
 
 @pytest.fixture(scope='module')
@@ -60,7 +62,7 @@ def stream(tmp_path, libraries, request):
     rrd = tmp_path / 'stream.rrd'
     env = ros_env_for(domain)
     proc = start_sim(env, tmp_path, plant=plant, time_mode='realtime', dt_s=DT_S, gust__model='uniform',
-                     gust__seed=SEED, start_paused=True, command_timeout_s=COMMAND_TIMEOUT_S,
+                     gust__seed=SEED, gust__preview_time_s=PREVIEW_S, start_paused=True, command_timeout_s=COMMAND_TIMEOUT_S,
                      markers_rate_hz=5.0, diagnostics_rate_hz=4.0, rerun__mode='file', rerun__path=str(rrd))
     ros = Ros(domain)
     try:
@@ -69,6 +71,7 @@ def stream(tmp_path, libraries, request):
             'odom': ros.record(ifc.ODOM),
             'loads': ros.record(ifc.LOADS),
             'gust': ros.record(ifc.GUST),
+            'preview': ros.record(ifc.GUST_PREVIEW),
             'surfaces': ros.record(ifc.SURFACE_STATE),
             'markers': ros.record(ifc.MARKERS, keep=20),
             'diag': ros.record(ifc.DIAGNOSTICS, keep=50),
@@ -147,6 +150,39 @@ def test_every_step_is_stamped_alike_on_every_topic_and_equals_the_library(strea
                                    snap.rigid[:6], rtol=1e-10, atol=1e-10)
         p = odom[t].pose.pose.position
         np.testing.assert_allclose([p.x, p.y, p.z], snap.position_m, rtol=1e-10, atol=1e-9)
+
+
+@timeout(40)
+def test_gust_preview_at_t_equals_gust_velocity_at_t_plus_the_preview_time_bit_for_bit(stream):
+    """Given the node with gust.preview_time_s = 0.5 s (50 steps), seen from another process: the
+    w_gust of gust/preview stamped t equals the w_gust of gust/velocity stamped t + 0.5 s exactly
+    (and the library's preview), for every step received; the layout is that of gust/velocity."""
+    from flexgust_ros.ros.conversions import GUST_FIELDS, cloud_array, stamp_ns
+    from flexgust_ros.simulation import GUST_QUANTITY
+
+    rec, ros = stream['rec'], stream['ros']
+    p = round(PREVIEW_S / DT_S)
+    n = 200
+    assert wait_until(lambda: len(rec['gust']) >= n + p and len(rec['preview']) >= n, 30)
+    with ros.lock:
+        gust = _by_stamp(list(rec['gust']), lambda m: stamp_ns(m.header.stamp))
+        preview = _by_stamp(list(rec['preview']), lambda m: stamp_ns(m.header.stamp))
+    dt_ns, t_ns = int(round(DT_S * 1e9)), int(round(PREVIEW_S * 1e9))
+    assert sorted(preview)[:n] == [k * dt_ns for k in range(n)]  # every step from the first, once
+    first = preview[0]
+    assert [f.name for f in first.fields] == [name for name, _ in GUST_FIELDS] and first.width == 30
+    assert first.header.frame_id == 'odom'
+    ref = stream['ref']
+    ref.set_turbulence(dataclasses.replace(ref.turbulence_settings, preview_time_s=PREVIEW_S))
+    try:
+        for k in range(n):
+            t = k * dt_ns
+            w = cloud_array(preview[t])[GUST_QUANTITY]
+            assert np.array_equal(w, cloud_array(gust[t + t_ns])[GUST_QUANTITY]), f'step {k}'
+            assert np.array_equal(w, ref.step().gust_preview_mps), f'step {k}'
+    finally:
+        ref.set_turbulence(dataclasses.replace(ref.turbulence_settings, preview_time_s=0.0))
+    assert np.ptp([cloud_array(preview[k * dt_ns])[GUST_QUANTITY][0] for k in range(n)]) > 0  # a gust that varies
 
 
 @timeout(30)
