@@ -39,10 +39,14 @@ setup(
         'pyarrow>=18',
         'numba',
         'dask[distributed]',
+        # rosbag2 bags of the node (bag.path): the MCAP container, and the CDR length of a message
+        'mcap==1.6.0',
+        'mcap-ros2-support==0.6.0',
     ],
     # Not tests_require: current setuptools ignores it, and `colcon test` then runs 0 tests.
     extras_require={
-        'test': ['pytest', 'matplotlib'],
+        # rosbags reads the node's bags back in the tests, as a reader independent of the writer
+        'test': ['pytest', 'matplotlib', 'rosbags==0.11.9'],
         'figures': ['matplotlib'],
     },
     entry_points={

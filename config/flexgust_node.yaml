@@ -33,5 +33,8 @@
       mode: file                   # file | off | spawn | connect
       path: flexgust_sim.rrd
       url: ""
+    bag:
+      path: ""                     # rosbag2 (MCAP) directory to create; "" = off
+      topics: [""]                 # [""] = every published and subscribed topic
     max_steps: 0                   # 0 = forever
     duration_s: 0.0                # [s] sim time; 0 = forever

@@ -27,7 +27,8 @@ CHECKED_PACKAGES = ['flexgust_ros.model', 'flexgust_ros.analysis', 'flexgust_ros
 ROS_FREE_MODULES = ['flexgust_ros.ros.interface', 'flexgust_ros.ros.params', 'flexgust_ros.ros.build',
                     'flexgust_ros.ros.commands', 'flexgust_ros.ros.lockstep', 'flexgust_ros.ros.pairing',
                     'flexgust_ros.ros.diagnostics', 'flexgust_ros.ros.timing', 'flexgust_ros.ros.rms',
-                    'flexgust_ros.ros.session', 'flexgust_ros.ros.sink', 'flexgust_ros.ros.child']
+                    'flexgust_ros.ros.session', 'flexgust_ros.ros.sink', 'flexgust_ros.ros.child',
+                    'flexgust_ros.ros.bag']
 FORBIDDEN = [
     'rclpy', 'rerun', 'rerun_bindings', 'rosidl_runtime_py',
     'std_msgs', 'sensor_msgs', 'nav_msgs', 'geometry_msgs', 'visualization_msgs',

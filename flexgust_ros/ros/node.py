@@ -47,8 +47,10 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from ..errors import FlexgustError
+from ..recording.bag import check_bag_path
 from . import conversions as cv
 from . import interface as ifc
+from .bag import BagRecorder, bag_endpoints
 from .build import BuildProcess, build_simulation
 from .commands import WarnThrottle
 from .diagnostics import Problems, level_and_message, state_text, status_values
@@ -109,6 +111,14 @@ class FlexgustNode(Node):
         self._dt_ns = int(round(self._dt_s * _NS))
         self._cache_live()
         settings = self._settings()
+        self._bag = None
+        bag_path = self._p('bag.path')
+        try:
+            if bag_path:  # checked before the slow start-up; the bag is created once the simulator is built
+                check_bag_path(bag_path)
+                bag_topics = bag_endpoints(self._p('bag.topics'))
+        except FlexgustError as exc:
+            raise StartupError(str(exc)) from None
         self.get_logger().info(
             f'aircraft {self._base_aircraft.name!r} from {settings.aircraft_path}; {settings.plant} plant; centre pod '
             f'{settings.center_pod_kg:g} kg, airspeed {settings.airspeed_mps:g} m/s; trimming ...')
@@ -129,10 +139,23 @@ class FlexgustNode(Node):
         self._prediction = None  # (Built, future)
         self._problems = Problems()
         self._window = WindowStats()
-        self._session.sink = open_sink(self._p('rerun.mode'), self._p('rerun.path'), self._p('rerun.url'), self._sim,
-                                       self.get_logger())
-        self._create_interfaces()
-        self._out.static(self._sim.description, 0)
+        if bag_path:
+            try:
+                self._bag = BagRecorder(bag_path, bag_topics, self.get_name(), self.get_namespace(), self._dt_ns,
+                                        self._on_bag_error)
+            except (FlexgustError, OSError) as exc:
+                raise StartupError(f'bag.path {bag_path}: {exc}') from None
+        try:
+            self._session.sink = open_sink(self._p('rerun.mode'), self._p('rerun.path'), self._p('rerun.url'),
+                                           self._sim, self.get_logger())
+            self._create_interfaces()
+            self._out.static(self._sim.description, 0)
+        except BaseException:
+            if self._bag is not None:
+                self._bag.abort()  # the node does not start: no half-written bag
+            raise
+        if self._bag is not None:
+            self.get_logger().info(f'recording {len(bag_topics)} topics into the bag {self._bag.writer.path}')
         self._log_ready()
         if not self._paused:
             self._kick()
@@ -199,7 +222,7 @@ class FlexgustNode(Node):
         return self._session.built.settings.preview_time_s > 0
 
     def _create_interfaces(self):
-        self._out = Outputs(self, self._sim.description, self._previews())
+        self._out = Outputs(self, self._sim.description, self._previews(), bag=self._bag)
         for topic, cb in ((ifc.COMMAND, self._on_command), (ifc.COMMANDS, self._on_commands),
                           (ifc.THRUST, self._on_thrust)):
             self.create_subscription(topic.type_class(), topic.name, cb, topic.qos.profile())
@@ -299,6 +322,10 @@ class FlexgustNode(Node):
     def _on_sink_error(self, exc):
         self.get_logger().error(f'rerun recording stopped: {exc}')
 
+    def _on_bag_error(self, exc):
+        self.get_logger().error(f'bag recording stopped: {exc} ({self._bag.writer.path} is finished at shutdown as '
+                                'far as it was written)')
+
     def _reached_end(self):
         n, d, k = self._live['max_steps'], self._live['duration_s'], self._session.k
         return (n > 0 and k >= n) or (d > 0 and k * self._dt_s >= d - 1e-9 * self._dt_s)
@@ -376,6 +403,8 @@ class FlexgustNode(Node):
             self.get_logger().warning(text + (f' ({suppressed} more like it not shown)' if suppressed else ''))
 
     def _on_command(self, msg):
+        if self._bag is not None:
+            self._bag.record(ifc.COMMAND, msg, self._session.t_ns)
         if not self._session.input.joint(msg, self._session.t_ns):
             return
         # the awaited answer releases the step (while paused it is kept for the resume)
@@ -384,9 +413,13 @@ class FlexgustNode(Node):
             self._lockstep_release()
 
     def _on_commands(self, msg):
+        if self._bag is not None:
+            self._bag.record(ifc.COMMANDS, msg, self._session.t_ns)
         self._session.input.array(msg, self._session.t_ns)
 
     def _on_thrust(self, msg):
+        if self._bag is not None:
+            self._bag.record(ifc.THRUST, msg, self._session.t_ns)
         self._session.input.thrust(msg, self._session.t_ns, self._live['thrust_max_n'])
 
     # -------------------------------------------------------------- wall-rate outputs
@@ -512,15 +545,25 @@ class FlexgustNode(Node):
         self._session.restart()
         self._lockstep.restart()
         self._window.reset(time.perf_counter(), 0, keep_last_start=True)
+        if self._bag is not None:
+            self._bag.restart()
         if not self.finished.done():
             self._out.clock(0)
 
     # -------------------------------------------------------------- shutdown
     def close(self):
-        """Flush the recording and end a running retrim process (called by main in ``finally``)."""
+        """Flush the recordings (rerun, bag) and end a running retrim process (called by main in
+        ``finally``, also after SIGINT/SIGTERM)."""
         self._halt()
         self._builder.terminate()
-        self._session.close_sink()
+        try:
+            self._session.close_sink()
+        finally:
+            if self._bag is not None:
+                bag, self._bag = self._bag, None
+                self._out.bag = None
+                bag.close()
+                self.get_logger().info(f'bag closed: {bag.writer.message_count} messages in {bag.writer.path}')
 
 
 def main(args=None):

@@ -126,6 +126,10 @@ def param_specs(center_pod_kg, airspeed_mps):
         ParamSpec('rerun.path', 'flexgust_sim.rrd', 'path of the .rrd file when rerun.mode is file', 'restart'),
         ParamSpec('rerun.url', '', 'gRPC url of a viewer when rerun.mode is connect; "" = the rerun default',
                   'restart'),
+        ParamSpec('bag.path', '', "rosbag2 recording (MCAP): the bag directory to create (its parent must exist, "
+                  "the directory must not); '' = off", 'restart'),
+        ParamSpec('bag.topics', [''], 'the topics recorded in the bag, by name (odom, /clock, ...); [] or [""] = '
+                  'every published and subscribed topic', 'restart'),
         ParamSpec('max_steps', 0, '[-] stop the node after this many steps; 0 = forever', 'live', (0, 2 ** 53)),
         ParamSpec('duration_s', 0.0, '[s] stop the node at this sim time; 0 = forever', 'live', (0.0, 1e9)),
     ]
@@ -164,6 +168,13 @@ def check_value(name, value, spec: ParamSpec | None, surface_names=None):
         return 'rerun.path is empty'
     if isinstance(value, float) and not math.isfinite(value):
         return f'{name} = {value!r}: expected a finite value'
+    if name == 'bag.topics' and value is not None:
+        from .bag import bag_endpoints
+
+        try:
+            bag_endpoints(value)
+        except FlexgustError as exc:
+            return str(exc)
     if name == 'surfaces' and surface_names is not None and value is not None:
         given = [n for n in value if n]
         bad = [n for n in given if n not in surface_names]

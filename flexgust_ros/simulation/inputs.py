@@ -144,9 +144,8 @@ class GustSource:
 
     def reset(self, settings: TurbulenceSettings | None = None):
         """Back to the start of the encounter, optionally with new settings."""
-        if settings is not None:
-            if not isinstance(settings, TurbulenceSettings):
-                raise InputError(f"turbulence must be a TurbulenceSettings, got {type(settings).__name__}")
+        if settings is not None and not isinstance(settings, TurbulenceSettings):
+            raise InputError(f"turbulence must be a TurbulenceSettings, got {type(settings).__name__}")
         s = self.settings if settings is None else settings
         self.preview_steps = preview_steps(s.preview_time_s, self.dt_s)  # before any change: refused, nothing changed
         if s.kernel_key() != self.settings.kernel_key():

@@ -60,10 +60,12 @@ def stream(tmp_path, libraries, request):
     plant = getattr(request, 'param', 'linear')
     domain = module_domain_id()  # a new domain id on every call: one per test
     rrd = tmp_path / 'stream.rrd'
+    bag = tmp_path / 'bag'
     env = ros_env_for(domain)
     proc = start_sim(env, tmp_path, plant=plant, time_mode='realtime', dt_s=DT_S, gust__model='uniform',
                      gust__seed=SEED, gust__preview_time_s=PREVIEW_S, start_paused=True, command_timeout_s=COMMAND_TIMEOUT_S,
-                     markers_rate_hz=5.0, diagnostics_rate_hz=4.0, rerun__mode='file', rerun__path=str(rrd))
+                     markers_rate_hz=5.0, diagnostics_rate_hz=4.0, rerun__mode='file', rerun__path=str(rrd),
+                     bag__path=str(bag))
     ros = Ros(domain)
     try:
         rec = {
@@ -83,7 +85,8 @@ def stream(tmp_path, libraries, request):
         res = ros.call(ifc.SRV_PAUSE, pause_request(False))
         assert res is not None and res.success, res
         assert wait_until(lambda: rec['diag'] and len(rec['clock']) > 150, 20), (len(rec['clock']), proc.log()[-2000:])
-        yield {'proc': proc, 'ros': ros, 'rec': rec, 'ref': libraries(plant), 'rrd': rrd, 'env': env, 'plant': plant}
+        yield {'proc': proc, 'ros': ros, 'rec': rec, 'ref': libraries(plant), 'rrd': rrd, 'env': env, 'plant': plant,
+               'bag': bag}
     finally:
         ros.close()
         proc.stop()
@@ -183,6 +186,85 @@ def test_gust_preview_at_t_equals_gust_velocity_at_t_plus_the_preview_time_bit_f
     finally:
         ref.set_turbulence(dataclasses.replace(ref.turbulence_settings, preview_time_s=0.0))
     assert np.ptp([cloud_array(preview[k * dt_ns])[GUST_QUANTITY][0] for k in range(n)]) > 0  # a gust that varies
+
+
+@timeout(90)
+def test_the_bag_holds_what_was_published_and_received_and_reads_after_sigterm(stream):
+    """Given the stream's node recording a bag (bag.path; every topic by default), when it runs, is
+    reset (the sim clock jumps back to 0), runs on, receives a command, is paused and gets SIGTERM:
+    it exits 0 and the bag, read with rosbags (not the writing code), holds every message this
+    client received on each topic, equal in every field and in order, and on the per-step topics exactly
+    as many as were published (the client received them all: reliable, deep queues, paused before
+    the signal); the received command once; the log time rises across the reset while the stamps
+    and /clock start again at 0 (publish_time, read with mcap, is the stamp); metadata.yaml has
+    the file's counts."""
+    import signal
+
+    from mcap.reader import make_reader
+    from rclpy.serialization import deserialize_message
+    from rosbags.highlevel import AnyReader
+    from sensor_msgs.msg import JointState
+
+    from flexgust_ros.ros.conversions import stamp_ns
+
+    rec, ros, proc = stream['rec'], stream['ros'], stream['proc']
+    assert wait_until(lambda: len(rec['odom']) > 100, 20)
+    res = ros.call(ifc.SRV_RESET)
+    assert res is not None and res.success, res
+    command = JointState(name=['flap_left_outer'], position=[0.1])
+    pub = ros.publisher(ifc.COMMAND)
+    assert wait_until(lambda: pub.get_subscription_count() > 0, 10)
+    pub.publish(command)
+    n_reset = len(rec['odom'])
+    assert wait_until(lambda: len(rec['odom']) > n_reset + 100, 20)
+    res = ros.call(ifc.SRV_PAUSE, pause_request(True))
+    assert res is not None and res.success, res
+    time.sleep(1.0)  # what was published before the pause reaches this client
+    assert proc.stop(signal.SIGTERM) == 0, proc.log()[-2000:]
+    assert 'bag closed' in proc.log()
+    bag = stream['bag']
+    assert sorted(p.name for p in bag.iterdir()) == ['bag_0.mcap', 'metadata.yaml']
+    with ros.lock:
+        got = {k: [m for _, m in v] for k, v in rec.items()}
+    with AnyReader([bag]) as reader:
+        listed = {c.topic: c.msgcount for c in reader.connections}  # from metadata.yaml
+        in_bag = collections.defaultdict(list)
+        for con, log_ns, raw in reader.messages():  # rosbags' deserializer refuses a wrong CDR size
+            in_bag[con.topic].append((log_ns, bytes(raw), reader.deserialize(raw, con.msgtype)))
+    assert set(listed) == {t.path() for t in ifc.TOPICS}
+    assert {t: len(v) for t, v in in_bag.items() if v} == {t: n for t, n in listed.items() if n}
+    topic_of = {'clock': ifc.CLOCK, 'odom': ifc.ODOM, 'loads': ifc.LOADS, 'gust': ifc.GUST,
+                'preview': ifc.GUST_PREVIEW, 'surfaces': ifc.SURFACE_STATE, 'markers': ifc.MARKERS,
+                'diag': ifc.DIAGNOSTICS, 'trim': ifc.SURFACE_TRIM}
+    # how many more the bag may have than this client received: the /clock of t = 0 published with
+    # the start-up, before this client's subscription matched; of the markers and diagnostics (sent
+    # by wall-clock timers, also while paused) this test keeps only the last, and one may have gone
+    # out as the signal came
+    extra = {'clock': 1, 'markers': None, 'diag': None}
+    for key, topic in topic_of.items():  # the messages equal field by field (rclpy's __eq__)
+        recorded = [deserialize_message(raw, topic.type_class()) for _, raw, _ in in_bag[topic.path()]]
+        received = got[key]
+        assert received, key
+        if extra.get(key, 0) is None:  # a contiguous run of the bag, ending at most 2 before its end
+            start = recorded.index(received[0])
+            assert recorded[start:start + len(received)] == received, key
+            assert len(recorded) - (start + len(received)) <= 2, (key, len(recorded), start, len(received))
+        else:
+            assert 0 <= len(recorded) - len(received) <= extra.get(key, 0), (key, len(recorded), len(received))
+            assert recorded[len(recorded) - len(received):] == received, key
+    assert [deserialize_message(raw, JointState) for _, raw, _ in in_bag[ifc.COMMAND.path()]] == [command]
+    # the reset: the log time always rises, the stamps (and /clock) go back to 0 once
+    odom = in_bag[ifc.ODOM.path()]
+    logs = [log for log, _, _ in odom]
+    stamps = [stamp_ns(m.header.stamp) for _, _, m in odom]
+    assert all(b > a for a, b in zip(logs, logs[1:]))
+    back = [i for i in range(1, len(stamps)) if stamps[i] < stamps[i - 1]]
+    assert len(back) == 1 and stamps[back[0]] == 0, back
+    clocks = [stamp_ns(m.clock) for _, _, m in in_bag[ifc.CLOCK.path()]]
+    assert clocks.count(0) >= 3  # start-up, first step, reset
+    with open(bag / 'bag_0.mcap', 'rb') as f:
+        publish = [(m.log_time, m.publish_time) for _, _, m in make_reader(f).iter_messages(topics=[ifc.ODOM.path()])]
+    assert [p for _, p in publish] == stamps and [log for log, _ in publish] == logs
 
 
 @timeout(30)
