@@ -66,6 +66,33 @@ def test_the_schema_is_the_msg_file_with_each_type_it_uses_once_and_decodes():
     assert decoded.pose.pose.orientation.w == 1.0
 
 
+def test_the_cdr_length_cuts_what_rclpy_serialises_to_the_message():
+    """rmw_fastrtps' serialize_message returns the estimated size: a JointState of six surfaces has
+    bytes after the message, which rosbags' strict reader refuses; cut to CdrLength they read back
+    equal with both rclpy and rosbags."""
+    import array
+
+    from rosbags.typesys import Stores, get_typestore
+    from sensor_msgs.msg import JointState
+
+    from flexgust_ros.recording.bag import CdrLength
+
+    msg = JointState(name=['flap_left_outer'] * 6, position=array.array('d', [0.1 * i for i in range(6)]))
+    data = serialize_message(msg)
+    n = CdrLength('sensor_msgs/msg/JointState', message_definition('sensor_msgs/msg/JointState'))(data)
+    print(f'JointState: {len(data)} bytes serialised, {n} of them the message')
+    store = get_typestore(Stores.ROS2_JAZZY)
+    assert n <= len(data)
+    decoded = store.deserialize_cdr(data[:n], 'sensor_msgs/msg/JointState')
+    assert list(decoded.name) == list(msg.name) and np.array_equal(decoded.position, msg.position)
+    assert rclpy.serialization.deserialize_message(data[:n], JointState) == msg
+    # the same length as rosbags' own encoding of the message (the alignment padding inside is rmw's, not zeroed)
+    assert len(store.serialize_cdr(decoded, 'sensor_msgs/msg/JointState')) == n
+    if n < len(data) - 3:
+        with pytest.raises(Exception, match='size mismatch'):
+            store.deserialize_cdr(data, 'sensor_msgs/msg/JointState')
+
+
 def test_a_bag_reads_back_with_rosbags_and_the_mcap_decoder(tmp_path):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory

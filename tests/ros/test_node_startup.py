@@ -77,3 +77,26 @@ def test_a_bad_gust_preview_ends_the_node_before_the_trim(ros_env, tmp_path, par
     line = _one_error_line(res)
     assert 'cannot start' in line and expect in line, line
     assert 'trim:' not in res.stdout + res.stderr  # refused before the slow start-up
+
+
+@pytest.mark.parametrize('case', ['parent_is_a_file', 'exists'])
+def test_an_unwritable_bag_path_ends_the_node_before_the_trim_and_leaves_nothing(ros_env, tmp_path, case):
+    (tmp_path / 'file').write_text('x')
+    (tmp_path / 'old').mkdir()
+    bag, expect = {'parent_is_a_file': (tmp_path / 'file' / 'bag', 'is not a directory'),
+                   'exists': (tmp_path / 'old', 'already exists')}[case]
+    before = sorted(p.name for p in tmp_path.rglob('*'))
+    res = _run(ros_env, tmp_path, f'bag.path:={bag}')
+    assert res.returncode == 2
+    line = _one_error_line(res)
+    assert 'cannot start' in line and str(bag) in line and expect in line, line
+    assert 'trim:' not in res.stdout + res.stderr
+    assert sorted(p.name for p in tmp_path.rglob('*')) == before  # nothing written
+
+
+def test_an_unknown_bag_topic_ends_the_node(ros_env, tmp_path):
+    res = _run(ros_env, tmp_path, f'bag.path:={tmp_path / "bag"}', 'bag.topics:=[odom, wing/nothing]')
+    assert res.returncode == 2
+    line = _one_error_line(res)
+    assert 'cannot start' in line and "unknown ['wing/nothing']" in line, line
+    assert not (tmp_path / 'bag').exists()
