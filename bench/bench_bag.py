@@ -13,6 +13,7 @@ machine may be shared: the load average is printed; read wall times against it, 
 rather than the seconds.
 """
 
+import gc
 import os
 import statistics
 import tempfile
@@ -39,6 +40,8 @@ def main():
     for s in snaps:  # evaluated once, outside the timing (the node reads them for the clouds)
         s.loads, s.shape_m  # noqa: B018
     dt_ns = int(round(sim.description.dt_s * 1e9))
+    gc.collect()
+    gc.freeze()  # as the node does after its start-up: the collector's passes skip what is built
     rclpy.init()
     node = rclpy.create_node('bench_bag')
     out = Outputs(node, sim.description)
