@@ -55,9 +55,13 @@ def libraries():
 
 @pytest.fixture
 def stream(tmp_path, libraries, request):
-    """A node of the linear plant, or of ``request.param`` (indirect parametrization)."""
+    """A node of the linear plant, or of ``request.param`` (indirect parametrization): a plant name, or
+    a dict with ``plant`` and ``bag`` (record a bag of every topic in ``stream['bag']``: a test of the
+    bag only, as it costs the node CPU)."""
     require_rclpy()
-    plant = getattr(request, 'param', 'linear')
+    param = getattr(request, 'param', 'linear')
+    param = param if isinstance(param, dict) else {'plant': param}
+    plant = param.get('plant', 'linear')
     domain = module_domain_id()  # a new domain id on every call: one per test
     rrd = tmp_path / 'stream.rrd'
     bag = tmp_path / 'bag'
@@ -65,7 +69,7 @@ def stream(tmp_path, libraries, request):
     proc = start_sim(env, tmp_path, plant=plant, time_mode='realtime', dt_s=DT_S, gust__model='uniform',
                      gust__seed=SEED, gust__preview_time_s=PREVIEW_S, start_paused=True, command_timeout_s=COMMAND_TIMEOUT_S,
                      markers_rate_hz=5.0, diagnostics_rate_hz=4.0, rerun__mode='file', rerun__path=str(rrd),
-                     bag__path=str(bag))
+                     **({'bag__path': str(bag)} if param.get('bag') else {}))
     ros = Ros(domain)
     try:
         rec = {
@@ -189,6 +193,7 @@ def test_gust_preview_at_t_equals_gust_velocity_at_t_plus_the_preview_time_bit_f
 
 
 @timeout(90)
+@pytest.mark.parametrize('stream', [{'plant': 'linear', 'bag': True}], indirect=True, ids=['bag'])
 def test_the_bag_holds_what_was_published_and_received_and_reads_after_sigterm(stream):
     """Given the stream's node recording a bag (bag.path; every topic by default), when it runs, is
     reset (the sim clock jumps back to 0), runs on, receives a command, is paused and gets SIGTERM:
@@ -364,7 +369,8 @@ def test_compute_rms_matches_the_library_and_does_not_stall_the_stream(stream):
         assert entry['predicted_rms'] == pytest.approx(stats[name], rel=1e-9), name
         assert entry['time_domain_rms'] > 0
         assert entry['ratio'] == pytest.approx(entry['time_domain_rms'] / entry['predicted_rms'])
-    assert doc['gust'] == {'model': 'uniform', 'sigma_mps': 0.3048, 'length_scale_m': 762.0, 'seed': SEED}
+    assert doc['gust'] == {'model': 'uniform', 'sigma_mps': 0.3048, 'length_scale_m': 762.0, 'seed': SEED,
+                           'preview_time_s': PREVIEW_S, 'preview_noise_mps': 0.0}
     # the stream did not stop while the node computed (realtime 100 Hz): a blocked executor would
     # show one gap as long as the call; a loaded host shows hiccups of a fraction of a second (0.66 s
     # once in CI), so the bound is half the call, at least a quarter second; and sim time kept pace
