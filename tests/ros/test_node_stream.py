@@ -8,6 +8,7 @@ nonlinear plant too.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import json
 import math
 import re
@@ -30,6 +31,7 @@ SEED = 11
 DT_S = 0.01
 COMMAND_TIMEOUT_S = 0.3
 N_COMPARE = 300  # steps compared with the library
+PREVIEW_S = 0.5  # gust.preview_time_s of the stream's node: 50 steps
 
 
 @pytest.fixture(scope='module')
@@ -53,15 +55,21 @@ def libraries():
 
 @pytest.fixture
 def stream(tmp_path, libraries, request):
-    """A node of the linear plant, or of ``request.param`` (indirect parametrization)."""
+    """A node of the linear plant, or of ``request.param`` (indirect parametrization): a plant name, or
+    a dict with ``plant`` and ``bag`` (record a bag of every topic in ``stream['bag']``: a test of the
+    bag only, as it costs the node CPU)."""
     require_rclpy()
-    plant = getattr(request, 'param', 'linear')
+    param = getattr(request, 'param', 'linear')
+    param = param if isinstance(param, dict) else {'plant': param}
+    plant = param.get('plant', 'linear')
     domain = module_domain_id()  # a new domain id on every call: one per test
     rrd = tmp_path / 'stream.rrd'
+    bag = tmp_path / 'bag'
     env = ros_env_for(domain)
     proc = start_sim(env, tmp_path, plant=plant, time_mode='realtime', dt_s=DT_S, gust__model='uniform',
-                     gust__seed=SEED, start_paused=True, command_timeout_s=COMMAND_TIMEOUT_S,
-                     markers_rate_hz=5.0, diagnostics_rate_hz=4.0, rerun__mode='file', rerun__path=str(rrd))
+                     gust__seed=SEED, gust__preview_time_s=PREVIEW_S, start_paused=True, command_timeout_s=COMMAND_TIMEOUT_S,
+                     markers_rate_hz=5.0, diagnostics_rate_hz=4.0, rerun__mode='file', rerun__path=str(rrd),
+                     **({'bag__path': str(bag)} if param.get('bag') else {}))
     ros = Ros(domain)
     try:
         rec = {
@@ -69,6 +77,7 @@ def stream(tmp_path, libraries, request):
             'odom': ros.record(ifc.ODOM),
             'loads': ros.record(ifc.LOADS),
             'gust': ros.record(ifc.GUST),
+            'preview': ros.record(ifc.GUST_PREVIEW),
             'surfaces': ros.record(ifc.SURFACE_STATE),
             'markers': ros.record(ifc.MARKERS, keep=20),
             'diag': ros.record(ifc.DIAGNOSTICS, keep=50),
@@ -80,7 +89,8 @@ def stream(tmp_path, libraries, request):
         res = ros.call(ifc.SRV_PAUSE, pause_request(False))
         assert res is not None and res.success, res
         assert wait_until(lambda: rec['diag'] and len(rec['clock']) > 150, 20), (len(rec['clock']), proc.log()[-2000:])
-        yield {'proc': proc, 'ros': ros, 'rec': rec, 'ref': libraries(plant), 'rrd': rrd, 'env': env, 'plant': plant}
+        yield {'proc': proc, 'ros': ros, 'rec': rec, 'ref': libraries(plant), 'rrd': rrd, 'env': env, 'plant': plant,
+               'bag': bag}
     finally:
         ros.close()
         proc.stop()
@@ -147,6 +157,119 @@ def test_every_step_is_stamped_alike_on_every_topic_and_equals_the_library(strea
                                    snap.rigid[:6], rtol=1e-10, atol=1e-10)
         p = odom[t].pose.pose.position
         np.testing.assert_allclose([p.x, p.y, p.z], snap.position_m, rtol=1e-10, atol=1e-9)
+
+
+@timeout(40)
+def test_gust_preview_at_t_equals_gust_velocity_at_t_plus_the_preview_time_bit_for_bit(stream):
+    """Given the node with gust.preview_time_s = 0.5 s (50 steps), seen from another process: the
+    w_gust of gust/preview stamped t equals the w_gust of gust/velocity stamped t + 0.5 s exactly
+    (and the library's preview), for every step received; the layout is that of gust/velocity."""
+    from flexgust_ros.ros.conversions import GUST_FIELDS, cloud_array, stamp_ns
+    from flexgust_ros.simulation import GUST_QUANTITY
+
+    rec, ros = stream['rec'], stream['ros']
+    p = round(PREVIEW_S / DT_S)
+    n = 200
+    assert wait_until(lambda: len(rec['gust']) >= n + p and len(rec['preview']) >= n, 30)
+    with ros.lock:
+        gust = _by_stamp(list(rec['gust']), lambda m: stamp_ns(m.header.stamp))
+        preview = _by_stamp(list(rec['preview']), lambda m: stamp_ns(m.header.stamp))
+    dt_ns, t_ns = int(round(DT_S * 1e9)), int(round(PREVIEW_S * 1e9))
+    assert sorted(preview)[:n] == [k * dt_ns for k in range(n)]  # every step from the first, once
+    first = preview[0]
+    assert [f.name for f in first.fields] == [name for name, _ in GUST_FIELDS] and first.width == 30
+    assert first.header.frame_id == 'odom'
+    ref = stream['ref']
+    ref.set_turbulence(dataclasses.replace(ref.turbulence_settings, preview_time_s=PREVIEW_S))
+    try:
+        for k in range(n):
+            t = k * dt_ns
+            w = cloud_array(preview[t])[GUST_QUANTITY]
+            assert np.array_equal(w, cloud_array(gust[t + t_ns])[GUST_QUANTITY]), f'step {k}'
+            assert np.array_equal(w, ref.step().gust_preview_mps), f'step {k}'
+    finally:
+        ref.set_turbulence(dataclasses.replace(ref.turbulence_settings, preview_time_s=0.0))
+    assert np.ptp([cloud_array(preview[k * dt_ns])[GUST_QUANTITY][0] for k in range(n)]) > 0  # a gust that varies
+
+
+@timeout(90)
+@pytest.mark.parametrize('stream', [{'plant': 'linear', 'bag': True}], indirect=True, ids=['bag'])
+def test_the_bag_holds_what_was_published_and_received_and_reads_after_sigterm(stream):
+    """Given the stream's node recording a bag (bag.path; every topic by default), when it runs, is
+    reset (the sim clock jumps back to 0), runs on, receives a command, is paused and gets SIGTERM:
+    it exits 0 and the bag, read with rosbags (not the writing code), holds every message this
+    client received on each topic, equal in every field and in order, and on the per-step topics exactly
+    as many as were published (the client received them all: reliable, deep queues, paused before
+    the signal); the received command once; the log time rises across the reset while the stamps
+    and /clock start again at 0 (publish_time, read with mcap, is the stamp); metadata.yaml has
+    the file's counts."""
+    import signal
+
+    from mcap.reader import make_reader
+    from rclpy.serialization import deserialize_message
+    from rosbags.highlevel import AnyReader
+    from sensor_msgs.msg import JointState
+
+    from flexgust_ros.ros.conversions import stamp_ns
+
+    rec, ros, proc = stream['rec'], stream['ros'], stream['proc']
+    assert wait_until(lambda: len(rec['odom']) > 100, 20)
+    res = ros.call(ifc.SRV_RESET)
+    assert res is not None and res.success, res
+    command = JointState(name=['flap_left_outer'], position=[0.1])
+    pub = ros.publisher(ifc.COMMAND)
+    assert wait_until(lambda: pub.get_subscription_count() > 0, 10)
+    pub.publish(command)
+    n_reset = len(rec['odom'])
+    assert wait_until(lambda: len(rec['odom']) > n_reset + 100, 20)
+    res = ros.call(ifc.SRV_PAUSE, pause_request(True))
+    assert res is not None and res.success, res
+    time.sleep(1.0)  # what was published before the pause reaches this client
+    assert proc.stop(signal.SIGTERM) == 0, proc.log()[-2000:]
+    assert 'bag closed' in proc.log()
+    bag = stream['bag']
+    assert sorted(p.name for p in bag.iterdir()) == ['bag_0.mcap', 'metadata.yaml']
+    with ros.lock:
+        got = {k: [m for _, m in v] for k, v in rec.items()}
+    with AnyReader([bag]) as reader:
+        listed = {c.topic: c.msgcount for c in reader.connections}  # from metadata.yaml
+        in_bag = collections.defaultdict(list)
+        for con, log_ns, raw in reader.messages():  # rosbags' deserializer refuses a wrong CDR size
+            in_bag[con.topic].append((log_ns, bytes(raw), reader.deserialize(raw, con.msgtype)))
+    assert set(listed) == {t.path() for t in ifc.TOPICS}
+    assert {t: len(v) for t, v in in_bag.items() if v} == {t: n for t, n in listed.items() if n}
+    topic_of = {'clock': ifc.CLOCK, 'odom': ifc.ODOM, 'loads': ifc.LOADS, 'gust': ifc.GUST,
+                'preview': ifc.GUST_PREVIEW, 'surfaces': ifc.SURFACE_STATE, 'markers': ifc.MARKERS,
+                'diag': ifc.DIAGNOSTICS, 'trim': ifc.SURFACE_TRIM}
+    # how many more the bag may have than this client received: the /clock of t = 0 published with
+    # the start-up, before this client's subscription matched; of the markers and diagnostics (sent
+    # by wall-clock timers, also while paused) this test keeps only the last, and one may have gone
+    # out as the signal came
+    extra = {'clock': 1, 'markers': None, 'diag': None}
+    for key, topic in topic_of.items():  # the messages equal field by field (rclpy's __eq__)
+        recorded = [deserialize_message(raw, topic.type_class()) for _, raw, _ in in_bag[topic.path()]]
+        received = got[key]
+        assert received, key
+        if extra.get(key, 0) is None:  # a contiguous run of the bag, ending at most 2 before its end
+            start = recorded.index(received[0])
+            assert recorded[start:start + len(received)] == received, key
+            assert len(recorded) - (start + len(received)) <= 2, (key, len(recorded), start, len(received))
+        else:
+            assert 0 <= len(recorded) - len(received) <= extra.get(key, 0), (key, len(recorded), len(received))
+            assert recorded[len(recorded) - len(received):] == received, key
+    assert [deserialize_message(raw, JointState) for _, raw, _ in in_bag[ifc.COMMAND.path()]] == [command]
+    # the reset: the log time always rises, the stamps (and /clock) go back to 0 once
+    odom = in_bag[ifc.ODOM.path()]
+    logs = [log for log, _, _ in odom]
+    stamps = [stamp_ns(m.header.stamp) for _, _, m in odom]
+    assert all(b > a for a, b in zip(logs, logs[1:]))
+    back = [i for i in range(1, len(stamps)) if stamps[i] < stamps[i - 1]]
+    assert len(back) == 1 and stamps[back[0]] == 0, back
+    clocks = [stamp_ns(m.clock) for _, _, m in in_bag[ifc.CLOCK.path()]]
+    assert clocks.count(0) >= 3  # start-up, first step, reset
+    with open(bag / 'bag_0.mcap', 'rb') as f:
+        publish = [(m.log_time, m.publish_time) for _, _, m in make_reader(f).iter_messages(topics=[ifc.ODOM.path()])]
+    assert [p for _, p in publish] == stamps and [log for log, _ in publish] == logs
 
 
 @timeout(30)
@@ -246,7 +369,8 @@ def test_compute_rms_matches_the_library_and_does_not_stall_the_stream(stream):
         assert entry['predicted_rms'] == pytest.approx(stats[name], rel=1e-9), name
         assert entry['time_domain_rms'] > 0
         assert entry['ratio'] == pytest.approx(entry['time_domain_rms'] / entry['predicted_rms'])
-    assert doc['gust'] == {'model': 'uniform', 'sigma_mps': 0.3048, 'length_scale_m': 762.0, 'seed': SEED}
+    assert doc['gust'] == {'model': 'uniform', 'sigma_mps': 0.3048, 'length_scale_m': 762.0, 'seed': SEED,
+                           'preview_time_s': PREVIEW_S, 'preview_noise_mps': 0.0}
     # the stream did not stop while the node computed (realtime 100 Hz): a blocked executor would
     # show one gap as long as the call; a loaded host shows hiccups of a fraction of a second (0.66 s
     # once in CI), so the bound is half the call, at least a quarter second; and sim time kept pace
