@@ -291,7 +291,7 @@ def test_the_bag_holds_what_was_published_and_received_and_reads_after_sigterm(s
         in_bag = collections.defaultdict(list)
         for con, log_ns, raw in reader.messages():  # rosbags' deserializer refuses a wrong CDR size
             in_bag[con.topic].append((log_ns, bytes(raw), reader.deserialize(raw, con.msgtype)))
-    assert set(listed) == {t.path() for t in ifc.TOPICS}
+    assert set(listed) == {t.path() for t in ifc.TOPICS if t not in ifc.SENSOR_TOPICS}  # (sensors: not in bags)
     assert {t: len(v) for t, v in in_bag.items() if v} == {t: n for t, n in listed.items() if n}
     topic_of = {'clock': ifc.CLOCK, 'odom': ifc.ODOM, 'loads': ifc.LOADS, 'gust': ifc.GUST,
                 'preview': ifc.GUST_PREVIEW, 'surfaces': ifc.SURFACE_STATE, 'markers': ifc.MARKERS,
