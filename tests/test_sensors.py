@@ -13,8 +13,9 @@ from scipy import signal
 from flexgust_ros.analysis.turbulence import TurbulenceModel
 from flexgust_ros.errors import ConfigError
 from flexgust_ros.simulation import PlantKind, SimulationSettings, TurbulenceSettings, body_to_flight, build_simulator
+from flexgust_ros.simulation.kinematics import attitude_quaternion
 from flexgust_ros.simulation.sensors import (IMU_CHANNELS, IMU_TRUTH, ImuSettings, SensorModel, SensorSettings,
-                                             StrainSettings, load_sensor_settings, quaternion_zyx, sensor_generators,
+                                             StrainSettings, load_sensor_settings, sensor_generators,
                                              sensor_settings_from_dict)
 
 REPO = Path(__file__).resolve().parents[1]
@@ -56,7 +57,7 @@ def test_trim_specific_force_is_g_up_the_local_deformed_frame(paper_operating_po
 def test_quaternion_is_the_rotation_of_body_to_flight():
     rng = np.random.default_rng(3)
     for roll, pitch, heading in rng.uniform(-1.2, 1.2, size=(20, 3)):
-        x, y, z, w = quaternion_zyx(roll, pitch, heading)
+        x, y, z, w = attitude_quaternion(roll, pitch, heading)
         Rq = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])

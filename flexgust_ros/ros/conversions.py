@@ -71,6 +71,7 @@ from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..simulation import GUST_QUANTITY, LOAD_QUANTITIES
+from ..simulation.kinematics import attitude_quaternion
 
 ODOM_FRAME = 'odom'
 BASE_FRAME = 'base_link'
@@ -256,18 +257,6 @@ class GustCloud:
 # Odometry and joint states
 # ---------------------------------------------------------------------------------------------
 
-def quaternion_from_attitude(roll, pitch_nose_up, heading):
-    """Orientation of base_link (FLU) in odom: q_z(heading) q_y(-pitch) q_x(roll), as (x, y, z, w)."""
-    hr, hp, hy = 0.5 * roll, -0.5 * pitch_nose_up, 0.5 * heading
-    cr, sr = math.cos(hr), math.sin(hr)
-    cp, sp = math.cos(hp), math.sin(hp)
-    cy, sy = math.cos(hy), math.sin(hy)
-    return (sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-            cr * cp * cy + sr * sp * sy)
-
-
 class StateMessages:
     """The per-step messages, allocated once and refilled in place from each snapshot.
 
@@ -305,7 +294,7 @@ class StateMessages:
         pos.x, pos.y, pos.z = p
         a = snapshot.attitude_rad.tolist()
         q = o.pose.pose.orientation
-        q.x, q.y, q.z, q.w = quaternion_from_attitude(a[0], a[1], a[2])
+        q.x, q.y, q.z, q.w = attitude_quaternion(a[0], a[1], a[2])
         r = snapshot.rigid.tolist()
         tw = o.twist.twist
         tw.linear.x, tw.linear.y, tw.linear.z = r[0], r[1], r[2]

@@ -67,6 +67,17 @@ def body_to_flight(attitude_rad):
     return R
 
 
+def attitude_quaternion(roll, pitch, heading):
+    """(x, y, z, w) of R_z(heading) R_y(-pitch) R_x(roll) (pitch nose up, the rotation of
+    :func:`body_to_flight`), scalars: the orientation of body FLU in the flight frame (ROS's
+    geometry_msgs/Quaternion order)."""
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(-0.5 * pitch), math.sin(-0.5 * pitch)
+    ch, sh = math.cos(0.5 * heading), math.sin(0.5 * heading)
+    a, b, c, d = cp * ch, sp * sh, sp * ch, cp * sh
+    return sr * a - cr * b, cr * c + sr * d, cr * d - sr * c, cr * a + sr * b
+
+
 def world_points(shape_m, attitude_rad, position_m, trim_attitude_rad):
     """[m] points in the flight frame including the rigid motion.
 

@@ -39,6 +39,7 @@ import numpy as np
 from ..analysis.outputs import BEAM_TO_FLU
 from ..config import build_from_mapping, read_yaml
 from ..errors import ConfigError
+from .kinematics import attitude_quaternion
 
 #: the wing-tip IMU stations (the pods' come from the aircraft file)
 TIP_STATIONS = ("left_tip", "right_tip")
@@ -186,16 +187,6 @@ def imu_stations(model, trim_shape):
 
 
 # ---------------------------------------------------------------------------------------- kinematics
-def quaternion_zyx(roll, pitch, heading):
-    """(x, y, z, w) of R_z(heading) R_y(-pitch) R_x(roll) (pitch nose up, the rotation of
-    :func:`~.kinematics.body_to_flight`), scalars."""
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(-0.5 * pitch), math.sin(-0.5 * pitch)
-    ch, sh = math.cos(0.5 * heading), math.sin(0.5 * heading)
-    a, b, c, d = cp * ch, sp * sh, sp * ch, cp * sh
-    return sr * a - cr * b, cr * c + sr * d, cr * d - sr * c, cr * a + sr * b
-
-
 def imu_kinematics(states, offset_m, g0, heading_rad, trim_yaw_rad):
     """What IMUs rigidly attached at the stations read at one step, exactly (module docstring).
 
@@ -240,7 +231,7 @@ def imu_kinematics(states, offset_m, g0, heading_rad, trim_yaw_rad):
         fz = az + bx * ry - by * rx + wx * py - wy * px - g0 * gz
         norm = math.sqrt(gx * gx + gy * gy + gz * gz)
         pitch = math.asin(min(1.0, max(-1.0, -gx / norm)))
-        q = quaternion_zyx(math.atan2(-gy, -gz), pitch, heading + yaw)
+        q = attitude_quaternion(math.atan2(-gy, -gz), pitch, heading + yaw)
         out.append((fx, fy, fz, wx, wy, wz) + q + (px, py, pz, gx, gy, gz))
     return np.array(out)
 

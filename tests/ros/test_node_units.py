@@ -27,15 +27,15 @@ def _rotate(q, v):
 
 
 def test_attitude_quaternion_follows_rep103_flu():
-    from flexgust_ros.ros.conversions import quaternion_from_attitude
+    from flexgust_ros.simulation.kinematics import attitude_quaternion
 
-    nose_up = quaternion_from_attitude(0.0, 0.1, 0.0)
+    nose_up = attitude_quaternion(0.0, 0.1, 0.0)
     assert _rotate(nose_up, [1, 0, 0])[2] == pytest.approx(math.sin(0.1))  # nose up: body x gains +z
-    roll = quaternion_from_attitude(0.2, 0.0, 0.0)
+    roll = attitude_quaternion(0.2, 0.0, 0.0)
     assert _rotate(roll, [0, 1, 0])[2] == pytest.approx(math.sin(0.2))  # right-handed about x: left wing up
-    left = quaternion_from_attitude(0.0, 0.0, 0.3)
+    left = attitude_quaternion(0.0, 0.0, 0.3)
     assert _rotate(left, [1, 0, 0])[1] == pytest.approx(math.sin(0.3))  # heading +: turning left (ENU yaw)
-    q = quaternion_from_attitude(0.3, -0.2, 1.1)
+    q = attitude_quaternion(0.3, -0.2, 1.1)
     assert sum(c * c for c in q) == pytest.approx(1.0)
 
 
