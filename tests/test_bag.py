@@ -209,10 +209,20 @@ def test_the_recorders_log_time_goes_on_across_a_restart_while_the_stamps_start_
     from flexgust_ros.ros import interface as ifc
     from flexgust_ros.ros.bag import BagRecorder, bag_endpoints
 
-    assert set(bag_endpoints([''])) == {t for t in ifc.TOPICS}  # every topic by default
+    plain = {t for t in ifc.TOPICS if t not in ifc.SENSOR_TOPICS}
+    assert set(bag_endpoints([''])) == plain  # every topic by default
     assert bag_endpoints(['odom', '/clock', '/odom']) == [ifc.ODOM, ifc.CLOCK]
     with pytest.raises(InputError, match="unknown \\['wing/strain_gauge'\\]"):
         bag_endpoints(['odom', 'wing/strain_gauge'])
+    # with a sensors file: its IMU topics and wing/strain are recorded by default and selectable by name
+    imu = [ifc.imu_topic('imu/pod_center'), ifc.imu_topic('imu/tip_left')]
+    sensors = imu + [ifc.STRAIN]
+    assert set(bag_endpoints([''], sensors)) == plain | set(sensors)
+    assert bag_endpoints(['/imu/tip_left', 'wing/strain'], sensors) == [imu[1], ifc.STRAIN]
+    with pytest.raises(InputError, match="unknown \\['imu/tip_right'\\]"):
+        bag_endpoints(['imu/tip_right'], sensors)
+    # before the simulator names its stations, sensor-like names pass the early check
+    assert bag_endpoints(['odom', 'imu/tip_right', 'wing/strain']) == [ifc.ODOM]
     rec = BagRecorder(tmp_path / 'b', [ifc.ODOM], ifc.SIM_NODE_NAME, '/', DT_NS)
     for k in range(50):
         rec.record(ifc.ODOM, _odom(k), k * DT_NS)

@@ -20,22 +20,26 @@ from ..recording.bag import BagTopic, BagWriter, CdrLength
 from . import interface as ifc
 
 
-def bag_endpoints(names):
-    """The topics of :data:`.interface.TOPICS` that ``bag.topics`` names (by name, ``odom``, or full
-    name, ``/odom``); ``[]`` or ``['']`` = every published and subscribed topic.  InputError names an
-    unknown one."""
+def bag_endpoints(names, sensors=None):
+    """The topics that ``bag.topics`` names (by name, ``odom``, or full name, ``/odom``); ``[]`` or
+    ``['']`` = every published and subscribed topic.  InputError names an unknown one.
+
+    ``sensors``: the node's sensor topics (:func:`.interface.sensor_topics`, with a sensors file),
+    recorded like the others; ``None`` while they are not known yet (before the simulator is
+    built), when names of the form ``imu/<station>`` or ``wing/strain`` pass the check and are left out.
+    """
     given = [n for n in names if n]
-    # the sensor topics are not recorded (yet): their names depend on the sensors file
-    topics = [t for t in ifc.TOPICS if t not in ifc.SENSOR_TOPICS]
+    topics = [t for t in ifc.TOPICS if t not in ifc.SENSOR_TOPICS] + list(sensors or ())
     if not given:
         return [t for t in topics if t.direction in ('published', 'subscribed')]
     known = {t.name: t for t in topics} | {t.path(): t for t in topics}
-    bad = [n for n in given if n not in known]
+    bad = [n for n in given if n not in known and not (sensors is None and ifc.is_sensor_topic_name(n))]
     if bad:
-        raise InputError(f'bag.topics: unknown {bad}; the topics are {[t.name for t in topics]}')
+        raise InputError(f'bag.topics: unknown {bad}; the topics are {[t.name for t in topics]}'
+                         + ('' if sensors else ' (and with a sensors file imu/<station>, wing/strain)'))
     out = []
     for n in given:
-        if known[n] not in out:
+        if n in known and known[n] not in out:
             out.append(known[n])
     return out
 

@@ -152,6 +152,18 @@ SENSOR_TOPICS = (IMU, STRAIN)
 def imu_topic(label):
     """The IMU topic of a station label ``imu/<station>`` (:attr:`SensorLayout.imu_labels`)."""
     return Endpoint(label, IMU.type_name, IMU.qos, IMU.direction)
+
+
+def sensor_topics(layout):
+    """The sensor topics of a :class:`~flexgust_ros.simulation.sensors.SensorLayout`: its IMUs, then
+    ``wing/strain``."""
+    return [imu_topic(label) for label in layout.imu_labels] + [STRAIN]
+
+
+def is_sensor_topic_name(name):
+    """``name`` (relative or absolute) has the form of a sensor topic (``imu/<station>``, ``wing/strain``)."""
+    n = name.lstrip('/')
+    return n.startswith(IMU.name.split('<')[0]) or n == STRAIN.name
 #: the state topics published every step, in their per-step order (/clock first, odom carries the
 #: lockstep stamp a controller answers; the rest go out while it computes), all with the same stamp
 STEP_ORDER = (CLOCK, LOADS, ODOM, SURFACE_STATE, GUST, GUST_PREVIEW)

@@ -150,7 +150,9 @@ class FlexgustNode(Node):
         self._problems = Problems()
         self._window = WindowStats()
         if bag_path:
-            try:
+            try:  # now with the sensor topics, which the built simulator names
+                bag_topics = bag_endpoints(self._p('bag.topics'), ifc.sensor_topics(self._session.sensors.layout)
+                                           if self._session.sensors is not None else [])
                 self._bag = BagRecorder(bag_path, bag_topics, self.get_name(), self.get_namespace(), self._dt_ns,
                                         self._on_bag_error)
             except (FlexgustError, OSError) as exc:

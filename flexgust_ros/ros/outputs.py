@@ -77,18 +77,21 @@ class Outputs:
     def sensors(self, layout):
         """Create (or, after a retrim, keep) the publishers of the sensor topics of ``layout``."""
         if self._sensors is None:
-            self._sensors = ([self._publisher(ifc.imu_topic(label)) for label in layout.imu_labels],
-                             self._publisher(ifc.STRAIN))
+            *imu, strain = ifc.sensor_topics(layout)
+            for topic in (*imu, strain):
+                self._pub[topic] = self._publisher(topic)
+            self._sensors = (imu, strain)
         self.sensor_msgs = cv.SensorMessages(layout)
 
     def sensor_step(self, sample, t_ns):
-        """The sensor messages due at this step (a :class:`SensorSample`), stamped with its sim time."""
+        """The sensor messages due at this step (a :class:`SensorSample`), stamped with its sim time
+        (and recorded when the bag records them)."""
         imu, strain = self._sensors
         if sample.imu is not None:
-            for pub, msg in zip(imu, self.sensor_msgs.fill_imu(sample.imu, t_ns)):
-                pub.publish(msg)
+            for topic, msg in zip(imu, self.sensor_msgs.fill_imu(sample.imu, t_ns)):
+                self._send(topic, msg, t_ns)
         if sample.strain is not None:
-            strain.publish(self.sensor_msgs.fill_strain(sample.strain))
+            self._send(strain, self.sensor_msgs.fill_strain(sample.strain), t_ns)
 
     def static(self, description, t_ns):
         """The latched ``control_surfaces/trim``, and ``/clock`` at ``t_ns``."""
