@@ -1,13 +1,16 @@
 """Fixtures for tests that start real rclpy nodes.
 
 Every test gets its own DDS domain id (1..100) and discovery is limited to this machine, so
-parallel test runs and other ROS processes on the network cannot see each other.
+parallel test runs and other ROS processes on the network cannot see each other; the workers of a
+pytest-xdist run take disjoint ids (test_node_helpers.domain_slot).
 """
 import itertools
 import os
 from pathlib import Path
 
 import pytest
+
+from test_node_helpers import domain_slot
 
 # Must be set before rclpy creates any context (in this process and in subprocesses it starts).
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -40,10 +43,20 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.ros)
 
 
+@pytest.hookimpl(wrapper=True, tryfirst=True)
+def pytest_runtest_makereport(item, call):
+    """Keep each phase's report on the item (``item.rep_call``): a shared node
+    (test_node_helpers.SharedNode) is ended after a test that failed."""
+    rep = yield
+    setattr(item, f'rep_{rep.when}', rep)
+    return rep
+
+
 @pytest.fixture
 def domain_id():
-    """A DDS domain id in 1..100, different for each test of this process."""
-    return 1 + (os.getpid() * 7 + next(_counter)) % 100
+    """A DDS domain id in 1..100, different for each test of this process (and of the other
+    pytest-xdist workers of the run)."""
+    return 1 + domain_slot(next(_counter), 7)
 
 
 @pytest.fixture

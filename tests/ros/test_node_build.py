@@ -4,7 +4,7 @@ The retrim process builds the plant in a child and sends it back pickled: a pick
 or nonlinear, must step bit for bit as the original, and the child's plant as the one the node
 builds at start-up.  A step of the nonlinear plant that raises must leave the session with the last
 good state recorded and the failure named, and a restart must step again as a fresh plant does.
-The operating point is solved once for the module (10-20 s); the child reuses it.
+The operating point is the session's (tests/conftest.py); the child reuses it.
 """
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from flexgust_ros.errors import FlexgustError, OutOfRangeError
 from flexgust_ros.ros.build import BuildProcess, build_simulation
 from flexgust_ros.ros.params import PLANTS, SimSettings
 from flexgust_ros.ros.session import SimSession
-from flexgust_ros.simulation import (OperatingPoint, PlantKind, SimulationSettings, TurbulenceModel, TurbulenceSettings,
+from flexgust_ros.simulation import (PlantKind, SimulationSettings, TurbulenceModel, TurbulenceSettings,
                                      build_simulator)
 
 SEED = 11
@@ -32,8 +32,9 @@ def base():
 
 
 @pytest.fixture(scope='module')
-def op(base):
-    return OperatingPoint.solve(base)
+def op(paper_operating_point):
+    """``OperatingPoint.solve(load_aircraft())``, the session's (tests/conftest.py)."""
+    return paper_operating_point
 
 
 def node_settings(base, plant, gust_model='uniform', sigma_mps=0.3048):

@@ -2,9 +2,10 @@
 
 A node process is expensive to start (trim + QZ + turbulence kernels: 5-50 s on a loaded machine),
 so each test module starts its processes once, on a DDS domain of its own (ids 101..200; the
-function-scoped ``domain_id`` fixture of conftest.py uses 1..100), and its tests share them.  The
-test process joins that domain with its own rclpy Context and a listener node spun in a thread.
-Every wait is bounded; every test also runs under :func:`alarm_timeout`.
+function-scoped ``domain_id`` fixture of conftest.py uses 1..100), and its tests share them
+(:class:`SharedNode`).  The test process joins that domain with its own rclpy Context and a
+listener node spun in a thread.  Every wait is bounded; every test also runs under
+:func:`alarm_timeout`.
 """
 from __future__ import annotations
 
@@ -48,8 +49,22 @@ def timeout(seconds):
 
 
 def module_domain_id():
-    """A DDS domain id in 101..200, different on every call in this process (one per test or module)."""
-    return 101 + (os.getpid() * 13 + next(_module_counter)) % 100
+    """A DDS domain id in 101..200, different on every call in this process (one per started node
+    set), and disjoint from the ids of the other pytest-xdist workers of the run (conftest.domain_slot)."""
+    return 101 + domain_slot(next(_module_counter), 13)
+
+
+def domain_slot(n, stride):
+    """Slot 0..99 of this process's ``n``-th DDS domain id.  The pid (times ``stride``) sets the
+    first slot, so that concurrent pytest runs on the machine start apart; under pytest-xdist
+    every worker of a run takes its own residue class (worker w of k: the slots congruent to w mod k),
+    from a start shared by the run, so that two workers never use the same id at once."""
+    worker = os.environ.get('PYTEST_XDIST_WORKER', '')
+    if not worker.startswith('gw'):
+        return (os.getpid() * stride + n) % 100
+    w, k = int(worker[2:]), max(1, int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1')))
+    run = int(os.environ.get('PYTEST_XDIST_TESTRUNUID', '0')[:8] or '0', 16)
+    return ((run * stride + n) % (100 // k)) * k + w % k
 
 
 def ros_env_for(domain):
@@ -154,17 +169,9 @@ class Ros:
             request = srv_type.Request() if request is None else request
         else:
             srv_type = service
-        cli = self.node.create_client(srv_type, name)
-        try:
-            if not cli.wait_for_service(timeout_sec=min(timeout, 20.0)):
-                return None
-            fut = cli.call_async(request)
-            end = time.monotonic() + timeout
-            while not fut.done() and time.monotonic() < end:
-                time.sleep(0.01)
-            return fut.result() if fut.done() else None
-        finally:
-            self.node.destroy_client(cli)
+        from flexgust_ros.ros.child import call_service
+
+        return call_service(self.node, srv_type, name, request, timeout)
 
     def set_parameters(self, node_name, params, timeout=10.0):
         """SetParameters on another node; returns the list of SetParametersResult (or None)."""
@@ -174,6 +181,47 @@ class Ros:
         req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in params.items()])
         res = self.call(SetParameters, req, timeout, name=f'/{node_name}/set_parameters')
         return None if res is None else list(res.results)
+
+
+class SharedNode:
+    """One started node set of a test module, handed to consecutive tests while it can serve them.
+
+    ``start(key)`` is a context manager that starts the node set of ``key`` (a plant, say), yields
+    what the tests get, and stops it on exit.  :meth:`get` returns the running set if it was started
+    for the same key, else stops it and starts the one of ``key``: one set runs at a time, so that an
+    idle node does not take CPU from the node under test (order parametrizations so that each key's
+    tests are consecutive).  :meth:`release` ends the set after a test that failed, that is marked
+    ``@pytest.mark.spends_node`` (it changes the node for good: stops it, retrims it, changes its
+    timeouts), or whose processes have exited; the next test then gets a fresh set.  A failure
+    therefore never leaves a half-changed node to the tests after it.
+    """
+
+    def __init__(self, start, alive):
+        self._start, self._alive = start, alive
+        self._key = self._value = self._stack = None
+
+    def get(self, key):
+        if self._stack is not None and (self._key != key or not self._alive(self._value)):
+            self.close()
+        if self._stack is None:
+            stack = contextlib.ExitStack()
+            value = stack.enter_context(self._start(key))
+            self._key, self._value, self._stack = key, value, stack
+        return self._value
+
+    def release(self, request):
+        """After the test of ``request``: keep the set only if the test passed, did not spend it and
+        its processes still run."""
+        rep = getattr(request.node, 'rep_call', None)
+        failed = rep is None or not rep.passed
+        if self._stack is not None and (failed or request.node.get_closest_marker('spends_node') is not None
+                                        or not self._alive(self._value)):
+            self.close()
+
+    def close(self):
+        stack, self._key, self._value, self._stack = self._stack, None, None, None
+        if stack is not None:
+            stack.close()
 
 
 def pause_request(paused):

@@ -1,13 +1,16 @@
 """Lockstep: flexgust_node and flexgust_gla_controller in two processes close the loop.
 
-Every test starts one simulator (non-uniform turbulence, seed 5; the linear plant, and the nonlinear
-one for the determinism test) and one controller process on a DDS domain of its own.  Runs within a test are separated with pause + reset (t back to 0, same seed):
+The tests share one simulator (non-uniform turbulence, seed 5; the linear plant, and the nonlinear
+one for the determinism test, first) and one controller process on a DDS domain of their own
+(test_node_helpers.SharedNode; a test that changes them for good is marked ``spends_node`` and the
+next test gets new ones).  Runs are separated with pause + reset (t back to 0, same seed):
 two open-loop runs (controller answering with trim) must be identical, a closed-loop run must lower
 the midspan bending-moment RMS against an open-loop one; a stopped controller (SIGSTOP) shows the
 timeouts; SIGTERM/SIGINT leave a valid recording.
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import signal
 import time
@@ -16,7 +19,7 @@ import numpy as np
 import pytest
 
 from flexgust_ros.ros import interface as ifc
-from test_node_helpers import (STARTUP_S, Ros, assert_recording_covers, diag_values,  # noqa: F401
+from test_node_helpers import (STARTUP_S, Ros, SharedNode, assert_recording_covers, diag_values,  # noqa: F401
                                module_domain_id, pause_request, per_test_timeout, require_rclpy, ros_env_for,
                                start_gla, start_sim, timeout, wait_until)
 
@@ -34,13 +37,27 @@ LOCKSTEP_TIMEOUT_STOPPED_S = 0.15
 COMMAND_TIMEOUT_STOPPED_S = 0.05
 
 
+@pytest.fixture(scope='module')
+def loops(tmp_path_factory):
+    """This module's shared simulator and controller, one plant at a time (:class:`test_node_helpers.SharedNode`)."""
+    with contextlib.closing(SharedNode(lambda plant: _started_loop(tmp_path_factory.mktemp('lockstep'), plant),
+                                       alive=lambda s: s['sim'].returncode() is None
+                                       and s['gla'].returncode() is None)) as pool:
+        yield pool
+
+
 @pytest.fixture
-def loop(tmp_path, request):
+def loop(loops, request):
     """A simulator of the linear plant, or of ``request.param`` (indirect parametrization), and a
-    controller."""
+    controller, shared with the other tests that ask for the same plant."""
     require_rclpy()
-    plant = getattr(request, 'param', 'linear')
-    domain = module_domain_id()  # a new domain id on every call: one per test
+    yield loops.get(getattr(request, 'param', 'linear'))
+    loops.release(request)
+
+
+@contextlib.contextmanager
+def _started_loop(tmp_path, plant):
+    domain = module_domain_id()  # a new domain id for every simulator and controller
     env = ros_env_for(domain)
     rrd = tmp_path / 'lockstep.rrd'
     # (the per-test timeout, SETUP_S included, bounds the start-up)
@@ -122,7 +139,7 @@ def _m2(run):
 
 
 @timeout(150)
-@pytest.mark.parametrize('loop', ['linear', 'nonlinear'], indirect=True)
+@pytest.mark.parametrize('loop', ['nonlinear', 'linear'], indirect=True)  # (the linear pair then stays for the next tests)
 def test_lockstep_closes_the_loop_deterministically(loop):
     """Given the same seed and the same (trim) commands, two lockstep runs after a reset are
     identical, with either plant; every step was answered with the stamp of the state it answers."""
@@ -168,6 +185,7 @@ def test_gla_controller_reduces_the_midspan_bending_moment(loop):
 
 
 @timeout(90)
+@pytest.mark.spends_node  # other timeouts, controller enabled
 def test_a_silent_controller_gets_timeouts_then_trim(loop):
     """Given the controller stopped (SIGSTOP), the simulator steps once per lockstep timeout with the
     last command held, counts each timeout, and falls back to trim after command_timeout_s of sim
@@ -230,6 +248,7 @@ def test_a_silent_controller_gets_timeouts_then_trim(loop):
 
 
 @timeout(60)
+@pytest.mark.spends_node  # stopped
 def test_sigterm_and_sigint_exit_zero_and_the_recording_is_valid(loop):
     from flexgust_ros.recording.rerun_sink import read_entity
 

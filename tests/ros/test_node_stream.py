@@ -1,13 +1,16 @@
 """flexgust_node streaming in realtime mode, seen from another process.
 
-Every test starts its own node process (uniform gust, seed 11, started paused so the first step is
-seen) on its own DDS domain, with the linear plant; the same simulation is built once in the test
-process with the library, for the comparisons.  The comparison with the library runs for the
-nonlinear plant too.
+The tests share one node process (uniform gust, seed 11, started paused so the first step is seen;
+the linear plant) on a DDS domain of its own (test_node_helpers.SharedNode): a test that changes it
+for good is marked ``spends_node`` and the next test gets a new one.  Before the first test sees a
+node, its first N_COMPARE steps have run without commands.  The same simulation is built once in
+the test process with the library, for the comparisons.  The comparison with the library runs for
+the nonlinear plant too (its own node, first).
 """
 from __future__ import annotations
 
 import collections
+import contextlib
 import json
 import math
 import re
@@ -20,8 +23,8 @@ import pytest
 
 from flexgust_ros.ros import interface as ifc
 from test_node_helpers import (ROOT, STARTUP_S, Ros, assert_recording_covers, diag_values,  # noqa: F401
-                               module_domain_id, pause_request, per_test_timeout, require_rclpy, ros_env_for,
-                               start_sim, timeout, wait_until)
+                               SharedNode, module_domain_id, pause_request, per_test_timeout, require_rclpy,
+                               ros_env_for, start_sim, timeout, wait_until)
 
 TEST_TIMEOUT_S = 90.0
 #: [s] added to every test's timeout: its node's start-up (trim, linearization, turbulence design)
@@ -33,13 +36,13 @@ N_COMPARE = 300  # steps compared with the library
 
 
 @pytest.fixture(scope='module')
-def libraries():
-    """The library's own simulation of the node's settings, per plant (built once, on one trim)."""
-    from flexgust_ros.config import load_aircraft
-    from flexgust_ros.simulation import (OperatingPoint, PlantKind, SimulationSettings, TurbulenceModel,
-                                         TurbulenceSettings, build_simulator)
+def libraries(paper_operating_point):
+    """The library's own simulation of the node's settings, per plant (built once, on the session's
+    trim of the default aircraft)."""
+    from flexgust_ros.simulation import (PlantKind, SimulationSettings, TurbulenceModel, TurbulenceSettings,
+                                         build_simulator)
 
-    op = OperatingPoint.solve(load_aircraft())
+    op = paper_operating_point
     turbulence = TurbulenceSettings(model=TurbulenceModel.UNIFORM, seed=SEED)
     built = {}
 
@@ -51,12 +54,27 @@ def libraries():
     return of
 
 
+@pytest.fixture(scope='module')
+def streams(tmp_path_factory, libraries):
+    """This module's shared node, one plant at a time (:class:`test_node_helpers.SharedNode`)."""
+    with contextlib.closing(SharedNode(lambda plant: _started_stream(tmp_path_factory.mktemp('stream'),
+                                                                     libraries, plant),
+                                       alive=lambda s: s['proc'].returncode() is None)) as pool:
+        yield pool
+
+
 @pytest.fixture
-def stream(tmp_path, libraries, request):
-    """A node of the linear plant, or of ``request.param`` (indirect parametrization)."""
+def stream(streams, request):
+    """The node of the linear plant, or of ``request.param`` (indirect parametrization), shared with
+    the other tests that ask for the same plant."""
     require_rclpy()
-    plant = getattr(request, 'param', 'linear')
-    domain = module_domain_id()  # a new domain id on every call: one per test
+    yield streams.get(getattr(request, 'param', 'linear'))
+    streams.release(request)
+
+
+@contextlib.contextmanager
+def _started_stream(tmp_path, libraries, plant):
+    domain = module_domain_id()  # a new domain id for every node
     rrd = tmp_path / 'stream.rrd'
     env = ros_env_for(domain)
     proc = start_sim(env, tmp_path, plant=plant, time_mode='realtime', dt_s=DT_S, gust__model='uniform',
@@ -79,7 +97,9 @@ def stream(tmp_path, libraries, request):
         time.sleep(0.5)  # let every subscription match before the first step
         res = ros.call(ifc.SRV_PAUSE, pause_request(False))
         assert res is not None and res.success, res
-        assert wait_until(lambda: rec['diag'] and len(rec['clock']) > 150, 20), (len(rec['clock']), proc.log()[-2000:])
+        # the first N_COMPARE steps run before any test commands the node (they are compared with the library)
+        assert wait_until(lambda: rec['diag'] and all(len(rec[k]) >= N_COMPARE for k in ('clock', 'odom', 'loads', 'gust')),
+                          30), (len(rec['clock']), proc.log()[-2000:])
         yield {'proc': proc, 'ros': ros, 'rec': rec, 'ref': libraries(plant), 'rrd': rrd, 'env': env, 'plant': plant}
     finally:
         ros.close()
@@ -95,7 +115,7 @@ def _by_stamp(records, stamp_of):
 
 
 @timeout(60)
-@pytest.mark.parametrize('stream', ['linear', 'nonlinear'], indirect=True)
+@pytest.mark.parametrize('stream', ['nonlinear', 'linear'], indirect=True)  # (the linear node then stays for the next tests)
 def test_every_step_is_stamped_alike_on_every_topic_and_equals_the_library(stream):
     """Given the node and the library with the same settings (either plant), when N steps run
     without commands, seen from this independent client: the odom, wing/loads and gust/velocity of
@@ -446,6 +466,7 @@ def test_pause_stops_and_resumes_the_clock(stream):
 
 
 @timeout(200)
+@pytest.mark.spends_node  # a new trim and gust
 def test_retrim_applies_changed_parameters_while_the_stream_goes_on(stream):
     """Given a changed centre-pod mass and gust sigma (pending), retrim trims again in a worker while
     the old trim keeps streaming, then restarts the clock at t = 0 on the new trim."""
@@ -496,6 +517,7 @@ def test_retrim_applies_changed_parameters_while_the_stream_goes_on(stream):
 
 
 @timeout(60)
+@pytest.mark.spends_node  # stopped
 def test_sigint_exits_zero_and_leaves_a_valid_recording(stream):
     from flexgust_ros.recording.rerun_sink import read_entity
 
