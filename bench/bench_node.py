@@ -51,7 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from flexgust_ros.ros import interface as ifc
-from flexgust_ros.ros.child import ChildNode, ros_args, ros_env
+from flexgust_ros.ros.child import ChildNode, call_service, ros_args, ros_env
 
 ROOT = Path(__file__).resolve().parents[1]
 NODE_YAML = ROOT / 'config' / 'flexgust_node.yaml'
@@ -158,17 +158,7 @@ class Listener:
 
     def call(self, srv_type, name, request, timeout=20.0):
         """A service call from this thread (the executor spins in another); the response or None."""
-        cli = self.node.create_client(srv_type, name)
-        try:
-            if not cli.wait_for_service(timeout_sec=20):
-                return None
-            fut = cli.call_async(request)
-            end = time.monotonic() + timeout
-            while not fut.done() and time.monotonic() < end:
-                time.sleep(0.01)
-            return fut.result() if fut.done() else None
-        finally:
-            self.node.destroy_client(cli)
+        return call_service(self.node, srv_type, name, request, timeout)
 
     def call_pause(self, pause):
         from std_srvs.srv import SetBool
@@ -275,6 +265,16 @@ def _arrivals(lis, t0=None, t1=None):
     return np.array([a for a, _ in lis.odom if (t0 is None or a >= t0) and (t1 is None or a <= t1)])
 
 
+def _streaming(lis, node):
+    """Wait until the realtime ``node`` is ready and ``lis`` hears it; then forget what ``lis`` got."""
+    assert node.wait_for_log('ready in', STARTUP_S), node.log_path.read_text()
+    node.sample()
+    wait(lambda: lis.node.count_publishers(ifc.ODOM.name) > 0, 20)
+    time.sleep(1.0)
+    lis.reset()
+    lis.diag_history = []
+
+
 def run_realtime(lis, seconds, tmp, plant, rerun=False):
     name = f'realtime_{plant}' + ('_rerun' if rerun else '')
     node = Node('flexgust_ros.ros.node', sim_args(plant=plant, time_mode='realtime', gust__model='non_uniform',
@@ -283,12 +283,7 @@ def run_realtime(lis, seconds, tmp, plant, rerun=False):
                                                    diagnostics_rate_hz=0.2, markers_rate_hz=10.0),
                 tmp / f'{name}.log')
     try:
-        assert node.wait_for_log('ready in', STARTUP_S), node.log_path.read_text()
-        node.sample()
-        wait(lambda: lis.node.count_publishers(ifc.ODOM.name) > 0, 20)
-        time.sleep(1.0)
-        lis.reset()
-        lis.diag_history = []
+        _streaming(lis, node)
         wait(lambda: False, seconds, node)
         t = _arrivals(lis)
         period = np.diff(t)
@@ -324,12 +319,7 @@ def run_retrim(lis, tmp, plant, before_s=10.0, after_s=5.0):
                                                    rerun__mode='off', diagnostics_rate_hz=2.0, markers_rate_hz=10.0),
                 tmp / f'{name}.log')
     try:
-        assert node.wait_for_log('ready in', STARTUP_S), node.log_path.read_text()
-        node.sample()
-        wait(lambda: lis.node.count_publishers(ifc.ODOM.name) > 0, 20)
-        time.sleep(1.0)
-        lis.reset()
-        lis.diag_history = []
+        _streaming(lis, node)
         wait(lambda: False, before_s, node)
         assert lis.set_parameter('center_pod_kg', RETRIM_CENTER_POD_KG)
         t0 = time.monotonic()

@@ -4,7 +4,8 @@ One helper for the demo driver (:mod:`flexgust_ros.ros.demo`), the controller ba
 (:mod:`flexgust_ros.ros.battery`), the ROS tests and bench/bench_node.py: the arguments
 (:func:`ros_args`) and environment (:func:`ros_env`) of a node, starting it, waiting for a line in
 its log, signalling it and stopping it (SIGINT, then SIGKILL after a timeout) are done the same way
-everywhere.  Imports neither rclpy nor rerun.
+everywhere; so is calling a child's service from a test or benchmark (:func:`call_service`).
+Imports neither rclpy nor rerun.
 
 ``own_group=True`` (the battery, which runs inside Dask worker processes) starts the child in a
 process group of its own, signals the whole group, and makes the kernel kill the child when the
@@ -62,6 +63,24 @@ def ros_env(domain):
     env['PYTHONUNBUFFERED'] = '1'
     env.setdefault('RCUTILS_CONSOLE_OUTPUT_FORMAT', '[{severity}] [{name}]: {message}')
     return env
+
+
+def call_service(node, srv_type, name, request, timeout, wait_s=20.0):
+    """Call service ``name`` (type ``srv_type``) with ``request`` from this thread, with ``node``'s
+    executor spinning in another; the response, or None if the service did not appear within
+    ``min(timeout, wait_s)`` seconds or did not answer within ``timeout`` seconds.  (The test and
+    benchmark client; the demo driver has its own, which also watches its children.)"""
+    cli = node.create_client(srv_type, name)
+    try:
+        if not cli.wait_for_service(timeout_sec=min(timeout, wait_s)):
+            return None
+        fut = cli.call_async(request)
+        end = time.monotonic() + timeout
+        while not fut.done() and time.monotonic() < end:
+            time.sleep(0.01)
+        return fut.result() if fut.done() else None
+    finally:
+        node.destroy_client(cli)
 
 
 class ChildNode:
