@@ -21,7 +21,7 @@ import pytest
 
 from test_node_helpers import ROOT, per_test_timeout, require_rclpy, timeout  # noqa: F401
 
-TEST_TIMEOUT_S = 240.0
+TEST_TIMEOUT_S = 440.0
 DURATION_S = 20.0
 OUTPUTS = ('M2@16r', 'F3@16r', 'vz@31')
 
@@ -49,11 +49,11 @@ def demo_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp('demo')
     rrd = tmp / 'out' / 'encounter.rrd'
     rc, out, err = _run_driver(['--duration-s', str(DURATION_S), '--seed', '3', '--rrd', str(rrd), '--json',
-                                '--quiet-children'], tmp, 200.0)
+                                '--quiet-children'], tmp, 400.0)  # a hang guard: 200 s ran out at load 8 (start-up 104 s)
     return {'rc': rc, 'out': out, 'err': err, 'rrd': rrd, 'tmp': tmp}
 
 
-@timeout(220)
+@timeout(420)
 def test_the_demo_flies_open_and_closed_loop_and_reports(demo_run):
     assert demo_run['rc'] == 0, demo_run['err'][-4000:]
     doc = json.loads(demo_run['out'])

@@ -243,7 +243,9 @@ def test_a_silent_controller_gets_timeouts_then_trim(loop):
     t_a = int(diag_values(rec['diag'][-1][1])['lockstep_timeouts'])
     n2 = len(rec['clock'])
     time.sleep(1.0)
-    assert len(rec['clock']) - n2 > 100
+    # answered steps, not timeouts: five times what timeouts alone would step in that second (an
+    # absolute 100 steps/s failed at load 7-9 with 68, the same loop that gives hundreds when idle)
+    assert len(rec['clock']) - n2 > 5 * 1.0 / LOCKSTEP_TIMEOUT_STOPPED_S
     assert int(diag_values(rec['diag'][-1][1])['lockstep_timeouts']) - t_a <= 2
 
 
