@@ -125,7 +125,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy import fft as sp_fft
-from scipy import integrate, signal
+from scipy import integrate
 
 from flexgust_ros.analysis.gust_models import TurbulenceModel
 from flexgust_ros.analysis.spectra import VON_KARMAN_A, houbolt_sen_coherence, von_karman_psd
@@ -967,6 +967,10 @@ class FirTurbulenceStream(TurbulenceStream):
             # Kaiser-windowed sinc with its cut-off at the coarse Nyquist frequency; the transition
             # runs from ω₂ to 2ω_c − ω₂, the lowest image of ω₂ (width normalised to π/Δ).
             width = 2.0 * (nyq_c - w2) / (np.pi / dt_s)
+            # imported here: scipy.signal (it imports scipy.stats) is 1-3 s of every process's start-up
+            # that imports the simulation, and only this interpolator design needs it
+            from scipy import signal
+
             n_kaiser, beta = signal.kaiserord(INTERPOLATOR_ATTENUATION_DB, width)
             p = max(1, math.ceil((n_kaiser - 1) / (2 * ratio)))
             g = ratio * signal.firwin(2 * p * ratio + 1, 1.0 / ratio, window=("kaiser", beta))
