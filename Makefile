@@ -22,12 +22,17 @@ $(STAMP): setup.py
 	$(PY) -m pip install -e '.[test]'
 	touch $@
 
+# Two pytest-xdist workers: the node tests (one work unit, tests/conftest.py) beside the numerics
+# (docs/development.md#parallel-tests).  TEST_WORKERS=0 runs in one process.
+TEST_WORKERS ?= 2
+XDIST := -n $(TEST_WORKERS) --dist loadgroup
+
 test: $(STAMP)
-	$(PY) -m pytest tests
+	$(PY) -m pytest tests $(XDIST)
 
 # Skips the statistical/long tests and the ones that start real rclpy nodes.
 test-fast: $(STAMP)
-	$(PY) -m pytest tests -m "not slow and not ros"
+	$(PY) -m pytest tests -m "not slow and not ros" $(XDIST)
 
 demo: $(STAMP)
 	$(VENV)/bin/flexgust demo --quiet-children

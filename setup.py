@@ -42,7 +42,8 @@ setup(
     ],
     # Not tests_require: current setuptools ignores it, and `colcon test` then runs 0 tests.
     extras_require={
-        'test': ['pytest', 'matplotlib'],
+        # pytest-xdist: `make test` runs on two workers (README, docs/development.md#parallel-tests)
+        'test': ['pytest', 'pytest-xdist', 'matplotlib'],
         'figures': ['matplotlib'],
     },
     entry_points={

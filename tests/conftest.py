@@ -7,6 +7,7 @@ Table 2 another 2 s).  Their arrays are made read-only, so a test that writes in
 result fails at once instead of changing what the tests after it see.
 """
 import os
+from pathlib import Path
 
 # One OpenBLAS thread unless the caller sets OPENBLAS_NUM_THREADS (before numpy is imported, and
 # inherited by the CLI and node subprocesses): on a 2-core machine shared with other jobs,
@@ -26,6 +27,21 @@ RIGID_STIFFNESS_FACTOR = 50.0
 def _read_only(*arrays):
     for a in arrays:
         a.flags.writeable = False
+
+
+def pytest_collection_modifyitems(config, items):
+    """Work units of ``pytest -n 2 --dist loadgroup`` (``make test``): every test under tests/ros in
+    one group, so that one worker runs the node tests one after another (two started nodes at a
+    time would load the wall-clock checks of each other) while the other worker runs the numerics;
+    every other module is a group of its own, so that its module fixtures are built once.  A test's
+    own ``xdist_group`` mark wins.  Without pytest-xdist the marks do nothing."""
+    ros_dir = Path(__file__).resolve().parent / 'ros'
+    for item in items:
+        if item.get_closest_marker('xdist_group') is not None:
+            continue
+        path = Path(str(item.path)).resolve()
+        group = 'ros' if ros_dir in path.parents else path.stem
+        item.add_marker(pytest.mark.xdist_group(group))
 
 
 @pytest.fixture(scope='session')
