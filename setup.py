@@ -39,11 +39,15 @@ setup(
         'pyarrow>=18',
         'numba',
         'dask[distributed]',
+        # rosbag2 bags of the node (bag.path): the MCAP container, and the CDR length of a message
+        'mcap==1.6.0',
+        'mcap-ros2-support==0.6.0',
     ],
     # Not tests_require: current setuptools ignores it, and `colcon test` then runs 0 tests.
     extras_require={
+        # rosbags reads the node's bags back in the tests, as a reader independent of the writer;
         # pytest-xdist: `make test` runs on two workers (README, docs/development.md#parallel-tests)
-        'test': ['pytest', 'pytest-xdist', 'matplotlib'],
+        'test': ['pytest', 'pytest-xdist', 'matplotlib', 'rosbags==0.11.9'],
         'figures': ['matplotlib'],
     },
     entry_points={
