@@ -45,8 +45,9 @@ setup(
     ],
     # Not tests_require: current setuptools ignores it, and `colcon test` then runs 0 tests.
     extras_require={
-        # rosbags reads the node's bags back in the tests, as a reader independent of the writer
-        'test': ['pytest', 'matplotlib', 'rosbags==0.11.9'],
+        # rosbags reads the node's bags back in the tests, as a reader independent of the writer;
+        # pytest-xdist: `make test` runs on two workers (README, docs/development.md#parallel-tests)
+        'test': ['pytest', 'pytest-xdist', 'matplotlib', 'rosbags==0.11.9'],
         'figures': ['matplotlib'],
     },
     entry_points={

@@ -1,13 +1,16 @@
 """flexgust_node streaming in realtime mode, seen from another process.
 
-Every test starts its own node process (uniform gust, seed 11, started paused so the first step is
-seen) on its own DDS domain, with the linear plant; the same simulation is built once in the test
-process with the library, for the comparisons.  The comparison with the library runs for the
-nonlinear plant too.
+The tests share one node process (uniform gust, seed 11, started paused so the first step is seen;
+the linear plant) on a DDS domain of its own (test_node_helpers.SharedNode): a test that changes it
+for good is marked ``spends_node`` and the next test gets a new one.  Before the first test sees a
+node, its first N_COMPARE steps have run without commands.  The same simulation is built once in
+the test process with the library, for the comparisons.  The comparison with the library runs for
+the nonlinear plant too (its own node, first); the bag test has a node of its own (last).
 """
 from __future__ import annotations
 
 import collections
+import contextlib
 import dataclasses
 import json
 import math
@@ -21,8 +24,8 @@ import pytest
 
 from flexgust_ros.ros import interface as ifc
 from test_node_helpers import (ROOT, STARTUP_S, Ros, assert_recording_covers, diag_values,  # noqa: F401
-                               module_domain_id, pause_request, per_test_timeout, require_rclpy, ros_env_for,
-                               start_sim, timeout, wait_until)
+                               SharedNode, module_domain_id, pause_request, per_test_timeout, require_rclpy,
+                               ros_env_for, start_sim, timeout, wait_until)
 
 TEST_TIMEOUT_S = 90.0
 #: [s] added to every test's timeout: its node's start-up (trim, linearization, turbulence design)
@@ -43,13 +46,13 @@ PREVIEW_S = 0.5  # gust.preview_time_s of the stream's node: 50 steps
 
 
 @pytest.fixture(scope='module')
-def libraries():
-    """The library's own simulation of the node's settings, per plant (built once, on one trim)."""
-    from flexgust_ros.config import load_aircraft
-    from flexgust_ros.simulation import (OperatingPoint, PlantKind, SimulationSettings, TurbulenceModel,
-                                         TurbulenceSettings, build_simulator)
+def libraries(paper_operating_point):
+    """The library's own simulation of the node's settings, per plant (built once, on the session's
+    trim of the default aircraft)."""
+    from flexgust_ros.simulation import (PlantKind, SimulationSettings, TurbulenceModel, TurbulenceSettings,
+                                         build_simulator)
 
-    op = OperatingPoint.solve(load_aircraft())
+    op = paper_operating_point
     turbulence = TurbulenceSettings(model=TurbulenceModel.UNIFORM, seed=SEED)
     built = {}
 
@@ -61,6 +64,15 @@ def libraries():
     return of
 
 
+@pytest.fixture(scope='module')
+def streams(tmp_path_factory, libraries):
+    """This module's shared node, one (plant, bag) at a time (:class:`test_node_helpers.SharedNode`)."""
+    with contextlib.closing(SharedNode(lambda key: _started_stream(tmp_path_factory.mktemp('stream'),
+                                                                   libraries, key),
+                                       alive=lambda s: s['proc'].returncode() is None)) as pool:
+        yield pool
+
+
 @pytest.fixture
 def sensors_on():
     """Requested by a test whose ``stream`` node has the sensors of :data:`SENSORS_YAML` (the other
@@ -69,26 +81,33 @@ def sensors_on():
 
 
 @pytest.fixture
-def stream(tmp_path, libraries, request):
+def stream(streams, request):
     """A node of the linear plant, or of ``request.param`` (indirect parametrization): a plant name, or
     a dict with ``plant`` and ``bag`` (record a bag of every topic in ``stream['bag']``: a test of the
-    bag only, as it costs the node CPU); with sensors when the test requests ``sensors_on``."""
+    bag only, as it costs the node CPU); with sensors when the test requests ``sensors_on``; shared
+    with the other tests that ask for the same."""
     require_rclpy()
     param = getattr(request, 'param', 'linear')
     param = param if isinstance(param, dict) else {'plant': param}
-    plant = param.get('plant', 'linear')
-    domain = module_domain_id()  # a new domain id on every call: one per test
+    yield streams.get((param.get('plant', 'linear'), bool(param.get('bag')), 'sensors_on' in request.fixturenames))
+    streams.release(request)
+
+
+@contextlib.contextmanager
+def _started_stream(tmp_path, libraries, key):
+    plant, with_bag, with_sensors = key
+    domain = module_domain_id()  # a new domain id for every node
     rrd = tmp_path / 'stream.rrd'
     bag = tmp_path / 'bag'
     sensors = ''
-    if 'sensors_on' in request.fixturenames:
+    if with_sensors:
         sensors = tmp_path / 'sensors.yaml'
         sensors.write_text(SENSORS_YAML)
     env = ros_env_for(domain)
     proc = start_sim(env, tmp_path, plant=plant, time_mode='realtime', dt_s=DT_S, gust__model='uniform',
                      gust__seed=SEED, gust__preview_time_s=PREVIEW_S, start_paused=True, command_timeout_s=COMMAND_TIMEOUT_S,
                      markers_rate_hz=5.0, diagnostics_rate_hz=4.0, rerun__mode='file', rerun__path=str(rrd),
-                     sensors__file=str(sensors), **({'bag__path': str(bag)} if param.get('bag') else {}))
+                     sensors__file=str(sensors), **({'bag__path': str(bag)} if with_bag else {}))
     ros = Ros(domain)
     try:
         rec = {
@@ -110,7 +129,9 @@ def stream(tmp_path, libraries, request):
         time.sleep(0.5)  # let every subscription match before the first step
         res = ros.call(ifc.SRV_PAUSE, pause_request(False))
         assert res is not None and res.success, res
-        assert wait_until(lambda: rec['diag'] and len(rec['clock']) > 150, 20), (len(rec['clock']), proc.log()[-2000:])
+        # the first N_COMPARE steps run before any test commands the node (they are compared with the library)
+        assert wait_until(lambda: rec['diag'] and all(len(rec[k]) >= N_COMPARE for k in ('clock', 'odom', 'loads', 'gust')),
+                          30), (len(rec['clock']), proc.log()[-2000:])
         yield {'proc': proc, 'ros': ros, 'rec': rec, 'ref': libraries(plant), 'rrd': rrd, 'env': env, 'plant': plant,
                'bag': bag}
     finally:
@@ -127,7 +148,7 @@ def _by_stamp(records, stamp_of):
 
 
 @timeout(60)
-@pytest.mark.parametrize('stream', ['linear', 'nonlinear'], indirect=True)
+@pytest.mark.parametrize('stream', ['nonlinear', 'linear'], indirect=True)  # (the linear node then stays for the next test)
 def test_every_step_is_stamped_alike_on_every_topic_and_equals_the_library(stream, sensors_on):
     """Given the node and the library with the same settings (either plant), when N steps run
     without commands, seen from this independent client: the odom, wing/loads and gust/velocity of
@@ -214,119 +235,6 @@ def _check_sensors(stream, imu_ref, strain_ref, dt_ns):
         np.testing.assert_allclose(m.data, strain_ref[2 * j], rtol=1e-10, atol=1e-8)
 
 
-@timeout(40)
-def test_gust_preview_at_t_equals_gust_velocity_at_t_plus_the_preview_time_bit_for_bit(stream):
-    """Given the node with gust.preview_time_s = 0.5 s (50 steps), seen from another process: the
-    w_gust of gust/preview stamped t equals the w_gust of gust/velocity stamped t + 0.5 s exactly
-    (and the library's preview), for every step received; the layout is that of gust/velocity."""
-    from flexgust_ros.ros.conversions import GUST_FIELDS, cloud_array, stamp_ns
-    from flexgust_ros.simulation import GUST_QUANTITY
-
-    rec, ros = stream['rec'], stream['ros']
-    p = round(PREVIEW_S / DT_S)
-    n = 200
-    assert wait_until(lambda: len(rec['gust']) >= n + p and len(rec['preview']) >= n, 30)
-    with ros.lock:
-        gust = _by_stamp(list(rec['gust']), lambda m: stamp_ns(m.header.stamp))
-        preview = _by_stamp(list(rec['preview']), lambda m: stamp_ns(m.header.stamp))
-    dt_ns, t_ns = int(round(DT_S * 1e9)), int(round(PREVIEW_S * 1e9))
-    assert sorted(preview)[:n] == [k * dt_ns for k in range(n)]  # every step from the first, once
-    first = preview[0]
-    assert [f.name for f in first.fields] == [name for name, _ in GUST_FIELDS] and first.width == 30
-    assert first.header.frame_id == 'odom'
-    ref = stream['ref']
-    ref.set_turbulence(dataclasses.replace(ref.turbulence_settings, preview_time_s=PREVIEW_S))
-    try:
-        for k in range(n):
-            t = k * dt_ns
-            w = cloud_array(preview[t])[GUST_QUANTITY]
-            assert np.array_equal(w, cloud_array(gust[t + t_ns])[GUST_QUANTITY]), f'step {k}'
-            assert np.array_equal(w, ref.step().gust_preview_mps), f'step {k}'
-    finally:
-        ref.set_turbulence(dataclasses.replace(ref.turbulence_settings, preview_time_s=0.0))
-    assert np.ptp([cloud_array(preview[k * dt_ns])[GUST_QUANTITY][0] for k in range(n)]) > 0  # a gust that varies
-
-
-@timeout(90)
-@pytest.mark.parametrize('stream', [{'plant': 'linear', 'bag': True}], indirect=True, ids=['bag'])
-def test_the_bag_holds_what_was_published_and_received_and_reads_after_sigterm(stream):
-    """Given the stream's node recording a bag (bag.path; every topic by default), when it runs, is
-    reset (the sim clock jumps back to 0), runs on, receives a command, is paused and gets SIGTERM:
-    it exits 0 and the bag, read with rosbags (not the writing code), holds every message this
-    client received on each topic, equal in every field and in order, and on the per-step topics exactly
-    as many as were published (the client received them all: reliable, deep queues, paused before
-    the signal); the received command once; the log time rises across the reset while the stamps
-    and /clock start again at 0 (publish_time, read with mcap, is the stamp); metadata.yaml has
-    the file's counts."""
-    import signal
-
-    from mcap.reader import make_reader
-    from rclpy.serialization import deserialize_message
-    from rosbags.highlevel import AnyReader
-    from sensor_msgs.msg import JointState
-
-    from flexgust_ros.ros.conversions import stamp_ns
-
-    rec, ros, proc = stream['rec'], stream['ros'], stream['proc']
-    assert wait_until(lambda: len(rec['odom']) > 100, 20)
-    res = ros.call(ifc.SRV_RESET)
-    assert res is not None and res.success, res
-    command = JointState(name=['flap_left_outer'], position=[0.1])
-    pub = ros.publisher(ifc.COMMAND)
-    assert wait_until(lambda: pub.get_subscription_count() > 0, 10)
-    pub.publish(command)
-    n_reset = len(rec['odom'])
-    assert wait_until(lambda: len(rec['odom']) > n_reset + 100, 20)
-    res = ros.call(ifc.SRV_PAUSE, pause_request(True))
-    assert res is not None and res.success, res
-    time.sleep(1.0)  # what was published before the pause reaches this client
-    assert proc.stop(signal.SIGTERM) == 0, proc.log()[-2000:]
-    assert 'bag closed' in proc.log()
-    bag = stream['bag']
-    assert sorted(p.name for p in bag.iterdir()) == ['bag_0.mcap', 'metadata.yaml']
-    with ros.lock:
-        got = {k: [m for _, m in v] for k, v in rec.items()}
-    with AnyReader([bag]) as reader:
-        listed = {c.topic: c.msgcount for c in reader.connections}  # from metadata.yaml
-        in_bag = collections.defaultdict(list)
-        for con, log_ns, raw in reader.messages():  # rosbags' deserializer refuses a wrong CDR size
-            in_bag[con.topic].append((log_ns, bytes(raw), reader.deserialize(raw, con.msgtype)))
-    assert set(listed) == {t.path() for t in ifc.TOPICS if t not in ifc.SENSOR_TOPICS}  # (sensors: not in bags)
-    assert {t: len(v) for t, v in in_bag.items() if v} == {t: n for t, n in listed.items() if n}
-    topic_of = {'clock': ifc.CLOCK, 'odom': ifc.ODOM, 'loads': ifc.LOADS, 'gust': ifc.GUST,
-                'preview': ifc.GUST_PREVIEW, 'surfaces': ifc.SURFACE_STATE, 'markers': ifc.MARKERS,
-                'diag': ifc.DIAGNOSTICS, 'trim': ifc.SURFACE_TRIM}
-    # how many more the bag may have than this client received: the /clock of t = 0 published with
-    # the start-up, before this client's subscription matched; of the markers and diagnostics (sent
-    # by wall-clock timers, also while paused) this test keeps only the last, and one may have gone
-    # out as the signal came
-    extra = {'clock': 1, 'markers': None, 'diag': None}
-    for key, topic in topic_of.items():  # the messages equal field by field (rclpy's __eq__)
-        recorded = [deserialize_message(raw, topic.type_class()) for _, raw, _ in in_bag[topic.path()]]
-        received = got[key]
-        assert received, key
-        if extra.get(key, 0) is None:  # a contiguous run of the bag, ending at most 2 before its end
-            start = recorded.index(received[0])
-            assert recorded[start:start + len(received)] == received, key
-            assert len(recorded) - (start + len(received)) <= 2, (key, len(recorded), start, len(received))
-        else:
-            assert 0 <= len(recorded) - len(received) <= extra.get(key, 0), (key, len(recorded), len(received))
-            assert recorded[len(recorded) - len(received):] == received, key
-    assert [deserialize_message(raw, JointState) for _, raw, _ in in_bag[ifc.COMMAND.path()]] == [command]
-    # the reset: the log time always rises, the stamps (and /clock) go back to 0 once
-    odom = in_bag[ifc.ODOM.path()]
-    logs = [log for log, _, _ in odom]
-    stamps = [stamp_ns(m.header.stamp) for _, _, m in odom]
-    assert all(b > a for a, b in zip(logs, logs[1:]))
-    back = [i for i in range(1, len(stamps)) if stamps[i] < stamps[i - 1]]
-    assert len(back) == 1 and stamps[back[0]] == 0, back
-    clocks = [stamp_ns(m.clock) for _, _, m in in_bag[ifc.CLOCK.path()]]
-    assert clocks.count(0) >= 3  # start-up, first step, reset
-    with open(bag / 'bag_0.mcap', 'rb') as f:
-        publish = [(m.log_time, m.publish_time) for _, _, m in make_reader(f).iter_messages(topics=[ifc.ODOM.path()])]
-    assert [p for _, p in publish] == stamps and [log for log, _ in publish] == logs
-
-
 @timeout(30)
 def test_every_topic_has_the_documented_type_and_layout(stream, sensors_on):
     from sensor_msgs.msg import PointField
@@ -388,6 +296,39 @@ def test_every_topic_has_the_documented_type_and_layout(stream, sensors_on):
                 'commands.wrong_length', 'commands.clamped', 'commands.stale_fallback', 'stable', 'time_mode'):
         assert key in values, key
     assert values['time_mode'] == 'realtime' and values['stable'] == 'True'
+
+
+@timeout(40)
+def test_gust_preview_at_t_equals_gust_velocity_at_t_plus_the_preview_time_bit_for_bit(stream):
+    """Given the node with gust.preview_time_s = 0.5 s (50 steps), seen from another process: the
+    w_gust of gust/preview stamped t equals the w_gust of gust/velocity stamped t + 0.5 s exactly
+    (and the library's preview), for every step received; the layout is that of gust/velocity."""
+    from flexgust_ros.ros.conversions import GUST_FIELDS, cloud_array, stamp_ns
+    from flexgust_ros.simulation import GUST_QUANTITY
+
+    rec, ros = stream['rec'], stream['ros']
+    p = round(PREVIEW_S / DT_S)
+    n = 200
+    assert wait_until(lambda: len(rec['gust']) >= n + p and len(rec['preview']) >= n, 30)
+    with ros.lock:
+        gust = _by_stamp(list(rec['gust']), lambda m: stamp_ns(m.header.stamp))
+        preview = _by_stamp(list(rec['preview']), lambda m: stamp_ns(m.header.stamp))
+    dt_ns, t_ns = int(round(DT_S * 1e9)), int(round(PREVIEW_S * 1e9))
+    assert sorted(preview)[:n] == [k * dt_ns for k in range(n)]  # every step from the first, once
+    first = preview[0]
+    assert [f.name for f in first.fields] == [name for name, _ in GUST_FIELDS] and first.width == 30
+    assert first.header.frame_id == 'odom'
+    ref = stream['ref']
+    ref.set_turbulence(dataclasses.replace(ref.turbulence_settings, preview_time_s=PREVIEW_S))
+    try:
+        for k in range(n):
+            t = k * dt_ns
+            w = cloud_array(preview[t])[GUST_QUANTITY]
+            assert np.array_equal(w, cloud_array(gust[t + t_ns])[GUST_QUANTITY]), f'step {k}'
+            assert np.array_equal(w, ref.step().gust_preview_mps), f'step {k}'
+    finally:
+        ref.set_turbulence(dataclasses.replace(ref.turbulence_settings, preview_time_s=0.0))
+    assert np.ptp([cloud_array(preview[k * dt_ns])[GUST_QUANTITY][0] for k in range(n)]) > 0  # a gust that varies
 
 
 @timeout(20)
@@ -546,12 +487,18 @@ def test_stale_commands_fall_back_to_trim(stream):
     before = int(_latest_diag(rec)['commands.stale_fallback'])
     target = trim + 0.05
     m = JointState(name=['flap_left_mid'], position=[target])
+    from flexgust_ros.ros.conversions import stamp_ns
+
+    n0 = len(rec['surfaces'])
     pub.publish(m)
     assert wait_until(lambda: math.isclose(rec['surfaces'][-1][1].position[i], target, abs_tol=1e-12), 5)
-    t_reached = time.monotonic()
-    # nothing refreshes it: after command_timeout_s of sim time it returns to trim
+    # nothing refreshes it: after command_timeout_s of sim time it returns to trim (measured in the
+    # stamps, sim time: a loaded host delivers the messages late, which a wall-clock bound misreads)
     assert wait_until(lambda: math.isclose(rec['surfaces'][-1][1].position[i], trim, abs_tol=1e-12), 10)
-    assert time.monotonic() - t_reached >= 0.8 * COMMAND_TIMEOUT_S
+    seen = [(stamp_ns(msg.header.stamp), msg.position[i]) for _, msg in list(rec['surfaces'])[n0:]]
+    t_reached = next(t for t, p in seen if math.isclose(p, target, abs_tol=1e-12))
+    t_back = next(t for t, p in seen if t > t_reached and math.isclose(p, trim, abs_tol=1e-12))
+    assert (t_back - t_reached) * 1e-9 >= 0.8 * COMMAND_TIMEOUT_S, (t_reached, t_back)
     assert _wait_diag(rec, lambda d: int(d['commands.stale_fallback']) > before, 5)
 
 
@@ -626,6 +573,7 @@ def test_pause_stops_and_resumes_the_clock(stream):
 
 
 @timeout(200)
+@pytest.mark.spends_node  # a new trim and gust
 def test_retrim_applies_changed_parameters_while_the_stream_goes_on(stream):
     """Given a changed centre-pod mass and gust sigma (pending), retrim trims again in a worker while
     the old trim keeps streaming, then restarts the clock at t = 0 on the new trim."""
@@ -676,6 +624,7 @@ def test_retrim_applies_changed_parameters_while_the_stream_goes_on(stream):
 
 
 @timeout(60)
+@pytest.mark.spends_node  # stopped
 def test_sigint_exits_zero_and_leaves_a_valid_recording(stream):
     from flexgust_ros.recording.rerun_sink import read_entity
 
@@ -687,3 +636,84 @@ def test_sigint_exits_zero_and_leaves_a_valid_recording(stream):
     t, cols = read_entity(stream['rrd'], '/loads/bending_moment')
     assert t.size > 100 and np.all(np.diff(np.unique(t)) > 0)
     assert 'Traceback' not in proc.log()
+
+
+@timeout(90)
+@pytest.mark.spends_node  # stopped (its own node: the bag's; last, so that no other test waits for a new start)
+@pytest.mark.parametrize('stream', [{'plant': 'linear', 'bag': True}], indirect=True, ids=['bag'])
+def test_the_bag_holds_what_was_published_and_received_and_reads_after_sigterm(stream):
+    """Given the stream's node recording a bag (bag.path; every topic by default), when it runs, is
+    reset (the sim clock jumps back to 0), runs on, receives a command, is paused and gets SIGTERM:
+    it exits 0 and the bag, read with rosbags (not the writing code), holds every message this
+    client received on each topic, equal in every field and in order, and on the per-step topics exactly
+    as many as were published (the client received them all: reliable, deep queues, paused before
+    the signal); the received command once; the log time rises across the reset while the stamps
+    and /clock start again at 0 (publish_time, read with mcap, is the stamp); metadata.yaml has
+    the file's counts."""
+    import signal
+
+    from mcap.reader import make_reader
+    from rclpy.serialization import deserialize_message
+    from rosbags.highlevel import AnyReader
+    from sensor_msgs.msg import JointState
+
+    from flexgust_ros.ros.conversions import stamp_ns
+
+    rec, ros, proc = stream['rec'], stream['ros'], stream['proc']
+    assert wait_until(lambda: len(rec['odom']) > 100, 20)
+    res = ros.call(ifc.SRV_RESET)
+    assert res is not None and res.success, res
+    command = JointState(name=['flap_left_outer'], position=[0.1])
+    pub = ros.publisher(ifc.COMMAND)
+    assert wait_until(lambda: pub.get_subscription_count() > 0, 10)
+    pub.publish(command)
+    n_reset = len(rec['odom'])
+    assert wait_until(lambda: len(rec['odom']) > n_reset + 100, 20)
+    res = ros.call(ifc.SRV_PAUSE, pause_request(True))
+    assert res is not None and res.success, res
+    time.sleep(1.0)  # what was published before the pause reaches this client
+    assert proc.stop(signal.SIGTERM) == 0, proc.log()[-2000:]
+    assert 'bag closed' in proc.log()
+    bag = stream['bag']
+    assert sorted(p.name for p in bag.iterdir()) == ['bag_0.mcap', 'metadata.yaml']
+    with ros.lock:
+        got = {k: [m for _, m in v] for k, v in rec.items()}
+    with AnyReader([bag]) as reader:
+        listed = {c.topic: c.msgcount for c in reader.connections}  # from metadata.yaml
+        in_bag = collections.defaultdict(list)
+        for con, log_ns, raw in reader.messages():  # rosbags' deserializer refuses a wrong CDR size
+            in_bag[con.topic].append((log_ns, bytes(raw), reader.deserialize(raw, con.msgtype)))
+    assert set(listed) == {t.path() for t in ifc.TOPICS if t not in ifc.SENSOR_TOPICS}  # (no sensors file)
+    assert {t: len(v) for t, v in in_bag.items() if v} == {t: n for t, n in listed.items() if n}
+    topic_of = {'clock': ifc.CLOCK, 'odom': ifc.ODOM, 'loads': ifc.LOADS, 'gust': ifc.GUST,
+                'preview': ifc.GUST_PREVIEW, 'surfaces': ifc.SURFACE_STATE, 'markers': ifc.MARKERS,
+                'diag': ifc.DIAGNOSTICS, 'trim': ifc.SURFACE_TRIM}
+    # how many more the bag may have than this client received: the /clock of t = 0 published with
+    # the start-up, before this client's subscription matched; of the markers and diagnostics (sent
+    # by wall-clock timers, also while paused) this test keeps only the last, and one may have gone
+    # out as the signal came
+    extra = {'clock': 1, 'markers': None, 'diag': None}
+    for key, topic in topic_of.items():  # the messages equal field by field (rclpy's __eq__)
+        recorded = [deserialize_message(raw, topic.type_class()) for _, raw, _ in in_bag[topic.path()]]
+        received = got[key]
+        assert received, key
+        if extra.get(key, 0) is None:  # a contiguous run of the bag, ending at most 2 before its end
+            start = recorded.index(received[0])
+            assert recorded[start:start + len(received)] == received, key
+            assert len(recorded) - (start + len(received)) <= 2, (key, len(recorded), start, len(received))
+        else:
+            assert 0 <= len(recorded) - len(received) <= extra.get(key, 0), (key, len(recorded), len(received))
+            assert recorded[len(recorded) - len(received):] == received, key
+    assert [deserialize_message(raw, JointState) for _, raw, _ in in_bag[ifc.COMMAND.path()]] == [command]
+    # the reset: the log time always rises, the stamps (and /clock) go back to 0 once
+    odom = in_bag[ifc.ODOM.path()]
+    logs = [log for log, _, _ in odom]
+    stamps = [stamp_ns(m.header.stamp) for _, _, m in odom]
+    assert all(b > a for a, b in zip(logs, logs[1:]))
+    back = [i for i in range(1, len(stamps)) if stamps[i] < stamps[i - 1]]
+    assert len(back) == 1 and stamps[back[0]] == 0, back
+    clocks = [stamp_ns(m.clock) for _, _, m in in_bag[ifc.CLOCK.path()]]
+    assert clocks.count(0) >= 3  # start-up, first step, reset
+    with open(bag / 'bag_0.mcap', 'rb') as f:
+        publish = [(m.log_time, m.publish_time) for _, _, m in make_reader(f).iter_messages(topics=[ifc.ODOM.path()])]
+    assert [p for _, p in publish] == stamps and [log for log, _ in publish] == logs
