@@ -7,6 +7,7 @@ Table 2 another 2 s).  Their arrays are made read-only, so a test that writes in
 result fails at once instead of changing what the tests after it see.
 """
 import os
+import signal
 from pathlib import Path
 
 # One OpenBLAS thread unless the caller sets OPENBLAS_NUM_THREADS (before numpy is imported, and
@@ -16,6 +17,12 @@ from pathlib import Path
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 # Figures in tests must never need a display.
 os.environ.setdefault('MPLBACKEND', 'Agg')
+# A shell without job control starts a background job with SIGINT ignored, and an ignored signal
+# stays ignored in every child (Python then installs no KeyboardInterrupt handler): the Ctrl-C tests
+# of the result files and the campaign would see their SIGINT dropped.  Restore the default here, in
+# the pytest process and in each xdist worker, so that the children start with it too.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
