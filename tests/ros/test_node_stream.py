@@ -600,9 +600,21 @@ def test_retrim_applies_changed_parameters_while_the_stream_goes_on(stream):
 
     op = OperatingPoint.solve(load_aircraft().with_center_pod_mass(130.0))
     np.testing.assert_allclose(rec['trim'][-1][1].position, op.trim.flap_rad, rtol=1e-9)
-    # the clock went back to 0 (a backward jump) and runs on
-    after = [m.clock.sec * 10 ** 9 + m.clock.nanosec for t, m in rec['clock'] if t >= t1 - 0.2]
-    assert 0 in after[:50]
+    # the restart is the first backward jump of the stamps after the call: found in the stamps, not
+    # in the first arrivals after the reply, since a loaded host delivers many old-trim ticks late
+    def since_call():
+        with ros.lock:
+            return [m.clock.sec * 10 ** 9 + m.clock.nanosec for t, m in rec['clock'] if t >= t0]
+
+    def first_jump(ns):
+        return next((i for i in range(1, len(ns)) if ns[i] < ns[i - 1]), None)
+
+    assert wait_until(lambda: first_jump(since_call()) is not None, 20), 'the clock did not jump back'
+    after = since_call()
+    k = first_jump(after)
+    assert after[k] == 0, f'the clock jumped back to {after[k]} ns, not to 0'
+    # (t = 0 is published more than once: on the restart, and with the first state of the new trim)
+    assert np.all(np.diff(after[k:]) >= 0) and after[-1] > 0, 'the clock after the restart does not run on'
     # the retrimmed plant (built in the child, sent back pickled) streams what the library's plant
     # of the new trim and gust gives
     ref = build_simulator(op, SimulationSettings(dt_s=DT_S, turbulence=TurbulenceSettings(
