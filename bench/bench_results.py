@@ -16,7 +16,10 @@ medians of the repeats; the 1-min load average is recorded before and after each
 * **command**: ``flexgust simulate --duration-s 3600 --dt-s 0.01 --out FILE --json`` run in this
   process (``cli.main``) beside the simulation alone: the run phase (simulation + file + the
   command's statistics per chunk), its real-time factor (target >= 500) and ratio, the set-up, and
-  the whole command's wall time; once more with ``--npz`` as well.
+  the whole command's wall time (end to end, target >= 500x real time), with an empty disk cache
+  (``out_cold_cache``: trim, modes and turbulence kernels solved and stored, flexgust_ros/cache.py)
+  and with a warm one (``out``); once more with ``--npz`` as well, and once as a subprocess with a
+  warm cache (``out_subprocess``: interpreter start and imports included, what a user waits for).
 * **npz**: the 1 h record written by ``SimulationRecord.save_npz`` (uncompressed now) against
   ``numpy.savez_compressed`` of the same arrays (what ``--npz`` did before) and the simulation alone.
 * **memory**: ``flexgust simulate --duration-s 28800 --out FILE`` (8 h) as a subprocess at dt = 0.05 s
@@ -49,7 +52,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
 import _report  # noqa: E402
-from flexgust_ros import cli  # noqa: E402
+from flexgust_ros import cache, cli  # noqa: E402
 from flexgust_ros.blas import blas_threads  # noqa: E402
 from flexgust_ros.config import load_aircraft  # noqa: E402
 from flexgust_ros.recording.results import GROUPS, ResultsWriter, read_results, result_columns  # noqa: E402
@@ -60,7 +63,7 @@ DT_S = 0.01
 HOUR_STEPS = int(3600 / DT_S)
 REPEATS = 1 if QUICK else 3
 KILLS = 2 if QUICK else 8
-TARGETS = {"command_run_real_time_factor": 500.0, "memory_growth_beyond_rms_series_1h_to_8h_mb": 30.0}
+TARGETS = {"command_run_real_time_factor": 500.0, "command_end_to_end_real_time_factor": 500.0, "memory_growth_beyond_rms_series_1h_to_8h_mb": 30.0}
 #: what the command keeps per step for its RMS comparison: the three compared outputs, float64
 RMS_SERIES_BYTES_PER_STEP = 24
 OUT = ROOT / "bench" / "results_results.json"
@@ -226,29 +229,57 @@ def _command(args):
     return json.loads(buf.getvalue()), wall
 
 
+def _subprocess_command(args, env):
+    """The command as a user starts it (interpreter, imports and all): wall time and its JSON."""
+    t0 = time.perf_counter()
+    done = subprocess.run(CLI + args, env=env, capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - t0
+    assert done.returncode == 0, done.stderr[-2000:]
+    return json.loads(done.stdout), wall
+
+
 def bench_command(sim, tmp):
+    """The command in this process, with an empty disk cache ("cold": trim, modes and turbulence
+    kernels computed and stored) and with a warm one, and once more as a subprocess with a warm
+    cache (what a user's second run costs, interpreter start and imports included)."""
     out_file, npz = tmp / "cmd.arrows", tmp / "cmd.npz"
     base_args = ["simulate", "--duration-s", "3600", "--dt-s", str(DT_S), "--json"]
-    cases = {"simulation_alone": None, "out": base_args + ["--out", str(out_file)],
-             "out_and_npz": base_args + ["--out", str(out_file), "--npz", str(npz)]}
+    warm = tmp / "cache-warm"
+    cases = {"simulation_alone": None, "out_cold_cache": base_args + ["--out", str(out_file)],
+             "out": base_args + ["--out", str(out_file)],
+             "out_and_npz": base_args + ["--out", str(out_file), "--npz", str(npz)],
+             "out_subprocess": base_args + ["--out", str(out_file)]}
     res = {k: [] for k in cases}
+    saved = os.environ.get(cache.ENV)
+    os.environ[cache.ENV] = str(warm)
+    _command(base_args[:2] + ["60"] + base_args[3:])  # fills the warm cache (the duration does not enter it)
     load0 = load()
-    for _ in range(REPEATS):
-        for kind, args in cases.items():
-            if args is None:
-                with blas_threads(1):
-                    sim.reset()
-                    t0 = time.perf_counter()
-                    sim.run(HOUR_STEPS, keep=False, on_chunk=lambda rec: None)
-                    res[kind].append({"run_wall_s": time.perf_counter() - t0})
-                continue
-            doc, wall = _command(args)
-            res[kind].append({"run_wall_s": doc["run"]["run_wall_s"], "setup_wall_s": doc["run"]["setup_wall_s"],
-                              "command_wall_s": wall, "file_mb": out_file.stat().st_size / 2**20,
-                              "steps_in_file": read_results(out_file).steps if kind == "out" else None})
-            for p in (out_file, npz):
-                if p.exists():
-                    p.unlink()
+    try:
+        for i in range(REPEATS):
+            for kind, args in cases.items():
+                if args is None:
+                    with blas_threads(1):
+                        sim.reset()
+                        t0 = time.perf_counter()
+                        sim.run(HOUR_STEPS, keep=False, on_chunk=lambda rec: None)
+                        res[kind].append({"run_wall_s": time.perf_counter() - t0})
+                    continue
+                os.environ[cache.ENV] = str(tmp / f"cache-cold-{i}") if kind == "out_cold_cache" else str(warm)
+                if kind == "out_subprocess":
+                    doc, wall = _subprocess_command(args, {**os.environ, "OPENBLAS_NUM_THREADS": "1"})
+                else:
+                    doc, wall = _command(args)
+                res[kind].append({"run_wall_s": doc["run"]["run_wall_s"], "setup_wall_s": doc["run"]["setup_wall_s"],
+                                  "command_wall_s": wall, "file_mb": out_file.stat().st_size / 2**20,
+                                  "steps_in_file": read_results(out_file).steps if kind == "out" else None})
+                for p in (out_file, npz):
+                    if p.exists():
+                        p.unlink()
+    finally:
+        if saved is None:
+            os.environ.pop(cache.ENV, None)
+        else:
+            os.environ[cache.ENV] = saved
     base = statistics.median(r["run_wall_s"] for r in res["simulation_alone"])
     out = {"load_average_start": load0, "load_average_end": load(), "simulated_s": 3600.0}
     for kind, rs in res.items():
@@ -257,7 +288,8 @@ def bench_command(sim, tmp):
              "run_ratio_to_simulation": run / base}
         if kind != "simulation_alone":
             cmd = statistics.median(r["command_wall_s"] for r in rs)
-            e.update(median_command_wall_s=cmd, command_real_time_factor=3600.0 / cmd)
+            e.update(median_setup_wall_s=statistics.median(r["setup_wall_s"] for r in rs),
+                     median_command_wall_s=cmd, command_real_time_factor=3600.0 / cmd)
         out[kind] = e
     return out
 
@@ -348,8 +380,11 @@ def main():
                                     if isinstance(v, dict)), flush=True)
         results["command"] = c = bench_command(sim, tmp)
         print("command (1 h): " + "; ".join(f"{n} run {v['median_run_wall_s']:.2f} s ({v['run_real_time_factor']:.0f}x, "
-                                            f"x{v['run_ratio_to_simulation']:.2f})" for n, v in c.items()
-                                            if isinstance(v, dict)), flush=True)
+                                            f"x{v['run_ratio_to_simulation']:.2f})"
+                                            + (f", set-up {v['median_setup_wall_s']:.2f} s, end to end "
+                                               f"{v['median_command_wall_s']:.2f} s ({v['command_real_time_factor']:.0f}x)"
+                                               if "median_command_wall_s" in v else "")
+                                            for n, v in c.items() if isinstance(v, dict)), flush=True)
         results["npz"] = z = bench_npz(sim, tmp)
         print(f"npz (1 h, {z['record_mb']:.0f} MB): savez {z['savez']['median_wall_s']:.2f} s, savez_compressed "
               f"{z['savez_compressed']['median_wall_s']:.2f} s, simulation {z['simulation_keep_s']:.2f} s", flush=True)
@@ -365,6 +400,9 @@ def main():
     results["total_s"] = time.perf_counter() - t_all
     results["meets_targets"] = {
         "command_run_real_time_factor": c["out"]["run_real_time_factor"] >= TARGETS["command_run_real_time_factor"],
+        "command_end_to_end_real_time_factor": {
+            kind: c[kind]["command_real_time_factor"] >= TARGETS["command_end_to_end_real_time_factor"]
+            for kind in ("out_cold_cache", "out", "out_subprocess")},
         "memory_growth_beyond_rms_series_1h_to_8h_mb": all(
             m["growth_beyond_rms_series_mb"] <= TARGETS["memory_growth_beyond_rms_series_1h_to_8h_mb"]
             for m in mem.values()),

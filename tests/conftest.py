@@ -15,6 +15,10 @@ from pathlib import Path
 # OpenBLAS's threads spin waiting for each other (see flexgust_ros.blas.blas_threads).  The
 # fast suite measured at load 2-5: 98-105 s of CPU with the default thread count, 59-62 s with one.
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+# No disk cache of operating points and turbulence kernels (flexgust_ros.cache), here and in the
+# CLI and node children: the tests exercise the solves themselves, and a node's retrim keeps the
+# duration its stream tests bound gaps against.  tests/test_cache.py turns it on in a temporary folder.
+os.environ['FLEXGUST_CACHE_DIR'] = 'off'
 # Figures in tests must never need a display.
 os.environ.setdefault('MPLBACKEND', 'Agg')
 # A shell without job control starts a background job with SIGINT ignored, and an ignored signal

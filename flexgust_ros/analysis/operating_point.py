@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
+from ..cache import cached
 from ..config import Aircraft
 from .linearize import LinearModel, linearize
 from .modes import ModalAnalysis, modal_analysis
@@ -21,7 +23,8 @@ class OperatingPoint:
     lin : LinearModel
     modes : ModalAnalysis
     timings_s : dict
-        [s] wall time of each stage that was computed here (``trim``, ``linearize``, ``modes``).
+        [s] wall time of each stage that was computed here (``trim``, ``linearize``, ``modes``),
+        or ``cache_load`` alone when :meth:`solve_cached` loaded the point from the disk cache.
     """
 
     trim: TrimResult
@@ -52,3 +55,13 @@ class OperatingPoint:
             modes = modal_analysis(lin)
             timings["modes"] = time.perf_counter() - t0
         return cls(trim=trim, lin=lin, modes=modes, timings_s=timings)
+
+    @classmethod
+    def solve_cached(cls, aircraft: Aircraft) -> OperatingPoint:
+        """:meth:`solve` through the disk cache (:mod:`flexgust_ros.cache`): the same aircraft
+        with the same code loads in milliseconds, bit for bit the point solved before."""
+        t0 = time.perf_counter()
+        op, hit = cached("operating-point", aircraft, lambda: cls.solve(aircraft))
+        if hit:
+            op = dataclasses.replace(op, timings_s={"cache_load": time.perf_counter() - t0})
+        return op

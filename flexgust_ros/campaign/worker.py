@@ -72,7 +72,7 @@ class VariantResources:
         self._predicted = {}
         t0 = time.perf_counter()
         try:
-            self.operating_point = OperatingPoint.solve(variant_aircraft(variant))
+            self.operating_point = OperatingPoint.solve_cached(variant_aircraft(variant))
         except FlexgustError as exc:
             self.error = exc
         self.solve_s = time.perf_counter() - t0

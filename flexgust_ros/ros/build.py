@@ -68,14 +68,20 @@ def build_simulation(settings: SimSettings, base_aircraft, reuse: OperatingPoint
         op = reuse
         log.append('trim, linear model and modes reused (aircraft unchanged)')
     else:
-        op = OperatingPoint.solve(aircraft)
+        op = OperatingPoint.solve_cached(aircraft)
         tr, tm = op.trim, op.timings_s
+
+        def took(stage):
+            return f'{tm[stage]:.1f} s' if stage in tm else 'from the cache'
+
         log.append(f'trim: angle of attack {math.degrees(tr.angle_of_attack_rad):.4f} deg, flap '
                    f'{math.degrees(tr.flap_rad):.4f} deg, thrust {tr.thrust_per_motor_n:.4f} N per motor, tip '
                    f'deflection {tr.tip_deflection_m:.4f} m ({tr.iterations} Newton iterations, residual '
-                   f'{tr.residual_norm:.2e}, {tm["trim"]:.1f} s)')
-        log.append(f'linearized: {op.lin.A.shape[0]} states ({tm["linearize"]:.1f} s)')
-        log.append(f'modes: {Stability.of(op.modes).text()} ({tm["modes"]:.1f} s)')
+                   f'{tr.residual_norm:.2e}, {took("trim")})')
+        log.append(f'linearized: {op.lin.A.shape[0]} states ({took("linearize")})')
+        log.append(f'modes: {Stability.of(op.modes).text()} ({took("modes")})')
+        if 'cache_load' in tm:
+            log.append(f'trim, linear model and modes loaded from the disk cache ({tm["cache_load"]:.2f} s)')
     t0 = time.perf_counter()
     sim = build_simulator(op, sim_settings)
     t1 = time.perf_counter()

@@ -46,11 +46,12 @@ def build_simulator(aircraft_or_point, settings: SimulationSettings = Simulation
     Parameters
     ----------
     aircraft_or_point : Aircraft or OperatingPoint
-        An aircraft (trimmed, linearized and decomposed here: seconds) or an operating point
-        already solved (:meth:`OperatingPoint.solve`; reuse it for many simulators of one aircraft).
+        An aircraft (trimmed, linearized and decomposed here: seconds, or milliseconds from the disk
+        cache, :meth:`OperatingPoint.solve_cached`) or an operating point already solved
+        (:meth:`OperatingPoint.solve`; reuse it for many simulators of one aircraft).
     settings : SimulationSettings
     """
-    op = aircraft_or_point if isinstance(aircraft_or_point, OperatingPoint) else OperatingPoint.solve(aircraft_or_point)
+    op = aircraft_or_point if isinstance(aircraft_or_point, OperatingPoint) else OperatingPoint.solve_cached(aircraft_or_point)
     if settings.plant is PlantKind.LINEAR:
         return LinearPlant(op, dt_s=settings.dt_s, turbulence=settings.turbulence, projection=settings.projection)
     if settings.plant is PlantKind.NONLINEAR:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..analysis.turbulence import TurbulenceModel, make_turbulence
+from ..cache import cached
 from ..errors import InputError
 from .settings import TurbulenceSettings, preview_steps
 
@@ -102,7 +103,7 @@ class GustSource:
 
     Designing the turbulence kernels takes seconds; they are designed once and reused by every
     :meth:`reset` (a new seed is a new noise stream only) until the model, sigma or the length
-    scale change.
+    scale change, and kept in the disk cache (:mod:`flexgust_ros.cache`) for the next run.
 
     Gust preview: with ``preview_time_s`` T = P dt > 0 the source draws the stream P steps ahead
     of what it applies and, after each :meth:`next`, :attr:`preview_mps` is the row it will apply
@@ -133,9 +134,14 @@ class GustSource:
         U = self.airspeed_mps
         if s.stochastic:
             if self._template is None:
-                self._template = make_turbulence(s.model, self.strip_y_m, self.dt_s, U, sigma_mps=s.sigma_mps,
-                                                 length_scale_m=s.length_scale_m, rng=rng)
-                return self._template
+                # a pristine template (never run), designed once per inputs and code: the disk cache
+                # keeps it, and with_generator gives the stream make_turbulence would with ``rng``
+                def design():
+                    return make_turbulence(s.model, self.strip_y_m, self.dt_s, U, sigma_mps=s.sigma_mps,
+                                           length_scale_m=s.length_scale_m, rng=np.random.default_rng(0))
+
+                inputs = (s.model.value, s.sigma_mps, s.length_scale_m, self.strip_y_m.tobytes(), self.dt_s, U)
+                self._template, _ = cached("turbulence", inputs, design)
             return self._template.with_generator(rng)
         if s.model is TurbulenceModel.ONE_MINUS_COSINE:
             return make_turbulence(s.model, self.strip_y_m, self.dt_s, U, amplitude_mps=s.amplitude_mps,
