@@ -368,6 +368,28 @@ def test_level_crossings_and_rice():
     assert analyses.expected_peak(math.exp(8.0), 2.0, 1.0) == pytest.approx(2.0 * (4.0 + analyses.EULER_GAMMA / 4.0))
 
 
+def test_sampled_crossing_probability_is_that_of_a_gaussian_sequence():
+    """At level 0 it is arccos(rho) / (2 pi); at 1.5 sigma it equals the bivariate normal's
+    P(Y0 < y <= Y1) from scipy's CDF; and a Gaussian AR(1) sequence with that one-step correlation
+    (2 million samples, seeded) crosses 1.5 sigma upwards that often, within 4 binomial standard
+    errors, where Rice's rate from the continuous second moment would not apply."""
+    from scipy import stats
+
+    rho = 0.9
+    assert analyses.sampled_up_crossing_probability(1 - rho, 2.0, 0.0) == pytest.approx(math.acos(rho) / (2 * math.pi))
+    p = analyses.sampled_up_crossing_probability(1 - rho, 2.0, 3.0)
+    joint = stats.multivariate_normal([0, 0], [[1, rho], [rho, 1]]).cdf([1.5, 1.5])
+    assert p == pytest.approx(stats.norm.cdf(1.5) - joint, rel=1e-6)
+    rng = np.random.default_rng(5)
+    n = 2_000_000
+    e = rng.standard_normal(n) * math.sqrt(1 - rho ** 2)
+    from scipy.signal import lfilter
+
+    y = 2.0 * lfilter([1.0], [1.0, -rho], e, zi=[rng.standard_normal() * rho])[0]
+    up, _ = analyses.crossings(y, 3.0)
+    assert abs(up - (n - 1) * p) <= 4 * math.sqrt((n - 1) * p), (up, (n - 1) * p)
+
+
 def test_stability_boundary_follows_the_mode_that_turns_unstable():
     """Between the last stable and the first unstable mass the boundary is where the mode unstable
     at the heavier one crosses Re = 0 (here the phugoid, -0.0065 -> +0.0015 1/s between 310 and
@@ -402,11 +424,17 @@ def test_numerics_import_neither_the_campaign_nor_dask():
 def test_monte_carlo_level_crossings_agree_with_rice_within_their_sampling_error(baseline, tmp_path):
     """16 seeds x 20 min of non-uniform turbulence (config/campaigns/monte_carlo.yaml, its 250 lb
     the aircraft file's own, so that the baseline's operating point serves) on the linear
-    plant (not marked slow although it takes 15-40 s: it is the only check of the Rice comparison).  The tip vertical velocity's mean counts agree with Rice's N(y) within 3 standard errors
-    (seed-to-seed scatter / sqrt(16)) at every level.  The midspan loads carry known systematic
-    differences on top (measured: M2's time-domain RMS 5 % above the prediction, its zero-level
-    count 11 % below; F3's counts 2-4 % below, the crossings a 0.01 s sequence misses of a signal
-    with content up to pi/dt), so they are held to 3 standard errors plus 10 % of Rice's count."""
+    plant (not marked slow although it takes 15-40 s: it is the only check of the Rice comparison).
+    The expected count is that of the sequence as sampled (consecutive samples with the correlation
+    rho(dt) of the sampled system's exact PSD, Owen's T), which Rice's continuous-time count exceeds by
+    the crossings that fall between samples (measured: 2-4 % for the midspan shear F3, whose PSD
+    reaches pi/dt).  The tip vertical velocity's and the shear's mean counts agree with it within 3
+    standard errors (seed-to-seed scatter / sqrt(16)) at every level (measured: within 0.9 SE, F3
+    within 2.8 SE).  The midspan bending moment carries a known difference on top (measured: its
+    time-domain RMS 5 % above the prediction and its zero-level count 11 % below, -5 SE; the lightly
+    damped phugoid dominates it, and a sampling effect it is not: the sampled count is within 0.3 %
+    of Rice's), so it is held to 3 standard errors plus 15 % of the count; Rice's count itself must
+    exceed the sampled one, by at most 5 %."""
     from flexgust_ros.campaign.summaries import monte_carlo_rice
     from flexgust_ros.campaign.store import ResultStore
 
@@ -429,8 +457,9 @@ def test_monte_carlo_level_crossings_agree_with_rice_within_their_sampling_error
     for r in rice:
         if r["rice_expected"] < 1.0:
             continue
-        slack = 0.0 if r["output"].startswith("vz") else 0.10 * r["rice_expected"]
-        assert abs(r["mean_count"] - r["rice_expected"]) <= 3.0 * r["standard_error"] + slack, r
+        assert r["sampled_expected"] <= r["rice_expected"] <= 1.05 * r["sampled_expected"], r
+        slack = 0.15 * r["sampled_expected"] if r["output"].startswith("M2") else 0.0
+        assert abs(r["mean_count"] - r["sampled_expected"]) <= 3.0 * r["standard_error"] + slack, r
         checked += 1
     assert checked >= 18
 

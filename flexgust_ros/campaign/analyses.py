@@ -215,6 +215,20 @@ def rice_rate(n0_hz, sigma, level):
     return n0_hz * math.exp(-0.5 * (level / sigma) ** 2)
 
 
+def sampled_up_crossing_probability(decorrelation, sigma, level):
+    """Probability that a stationary Gaussian sequence of RMS ``sigma`` crosses ``level`` upwards
+    between two consecutive samples whose correlation is rho = 1 - ``decorrelation``:
+    P(y_k < Y <= y_k+1) = Phi(u) - Phi_2(u, u; rho) = 2 T(u, sqrt((1 - rho) / (1 + rho))), u = Y / sigma,
+    with Owen's T function (Owen 1956).  At u = 0 it is arccos(rho) / (2 pi).  This is exact for the
+    sampled sequence a simulation counts on, where Rice's N0 of the continuous process (the second
+    spectral moment) counts also the crossings that fall between two samples, which a record
+    sampled every dt cannot see."""
+    from scipy.special import owens_t
+
+    rho = 1.0 - decorrelation
+    return 2.0 * float(owens_t(level / sigma, math.sqrt(decorrelation / (1.0 + rho))))
+
+
 def expected_peak(n0_hz, sigma, duration_s):
     """Expected largest value over ``duration_s`` of a Gaussian process (Davenport 1964):
     sigma (sqrt(2 ln nu) + gamma / sqrt(2 ln nu)), nu = N0 T."""
@@ -257,7 +271,8 @@ def monte_carlo(case, resources):
     fd, sampled = resources.predicted(case.variant.plant, p.dt_s, turbulence, tuple(names))
     T = n_count * p.dt_s
     rows = {k: [] for k in ("output", "unit", "level_sigma", "level_si", "rms_fd_si", "n0_hz_fd", "rms_sampled_si",
-                            "n0_hz_sampled", "rms_td_si", "up_crossings", "down_crossings", "rice_expected",
+                            "n0_hz_sampled", "step_decorrelation", "rms_td_si", "up_crossings", "down_crossings",
+                            "rice_expected", "sampled_expected",
                             "peak_max_si", "peak_min_si", "expected_peak_si", "counted_s", "transient_s")}
     for j, name in enumerate(names):
         # Rice's count from the statistics of what the plant simulates: the sampled system's exact
@@ -276,10 +291,14 @@ def monte_carlo(case, resources):
             rows["n0_hz_fd"].append(float(fd.n0_hz[j]))
             rows["rms_sampled_si"].append(math.nan if sampled is None else float(sampled[0][j]))
             rows["n0_hz_sampled"].append(math.nan if sampled is None else float(sampled[1][j]))
+            rows["step_decorrelation"].append(math.nan if sampled is None else float(sampled[2][j]))
             rows["rms_td_si"].append(float(np.sqrt(np.mean(yj ** 2))))
             rows["up_crossings"].append(up)
             rows["down_crossings"].append(down)
             rows["rice_expected"].append(rice_rate(n0, sigma, level) * T)
+            # the same count for the sequence as sampled (n_count - 1 pairs of consecutive samples)
+            rows["sampled_expected"].append(math.nan if sampled is None else (n_count - 1) * sampled_up_crossing_probability(
+                float(sampled[2][j]), sigma, level))
             rows["peak_max_si"].append(float(yj.max()))
             rows["peak_min_si"].append(float(yj.min()))
             rows["expected_peak_si"].append(expected_peak(n0, sigma, T))

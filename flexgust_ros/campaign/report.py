@@ -145,7 +145,8 @@ def discrete_gust_figures(table, envelope, directory):
 
 def monte_carlo_figure(rice, directory):
     plt = _plt()
-    out, k, mean, se, expected = _cols(rice, "output", "level_sigma", "mean_count", "standard_error", "rice_expected")
+    out, k, mean, se, expected, sampled = _cols(rice, "output", "level_sigma", "mean_count", "standard_error",
+                                                "rice_expected", "sampled_expected")
     names = list(dict.fromkeys(out))
     fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 4), squeeze=False)
     for ax, name in zip(axes[0], names):
@@ -153,6 +154,8 @@ def monte_carlo_figure(rice, directory):
         kk = np.linspace(0, max(k[s].max(), 0.1), 100)
         n0t = expected[s][np.argmin(k[s])] / math.exp(-0.5 * k[s].min() ** 2)
         ax.semilogy(kk, n0t * np.exp(-0.5 * kk ** 2), "k-", label="Rice N0 T exp(-y^2/2 sigma^2)")
+        if np.any(np.isfinite(sampled[s])):
+            ax.semilogy(k[s], sampled[s], "kx", label="the same for the sequence sampled at dt")
         ax.errorbar(k[s], np.maximum(mean[s], 1e-3), yerr=2 * np.nan_to_num(se[s]), fmt="o", capsize=3,
                     label="time domain, mean of seeds +- 2 SE")
         ax.set_xlabel("level y / sigma_y (frequency domain)")
@@ -315,11 +318,16 @@ def _design_summary(table):
 
 
 def _rice_summary(rice):
-    out, k, mean, se, expected, z = _cols(rice, "output", "level_sigma", "mean_count", "standard_error",
-                                          "rice_expected", "difference_in_se")
-    lines = ["| output | level [sigma] | mean count | standard error | Rice | difference [SE] |", "|---|---|---|---|---|---|"]
-    for row in zip(out, k, mean, se, expected, z):
-        lines.append(f"| {row[0]} | {row[1]:g} | {row[2]:.1f} | {row[3]:.2f} | {row[4]:.1f} | {row[5]:+.2f} |")
+    out, k, mean, se, expected, z, sampled, zs = _cols(rice, "output", "level_sigma", "mean_count", "standard_error",
+                                                       "rice_expected", "difference_in_se", "sampled_expected",
+                                                       "sampled_difference_in_se")
+    lines = ["Rice: N0 T exp(-y^2 / 2 sigma^2) of the continuous process; sampled: the expected count of the "
+             "sequence sampled at dt (consecutive samples correlated by rho(dt)), which a record can show.", "",
+             "| output | level [sigma] | mean count | standard error | Rice | difference [SE] | sampled | "
+             "difference [SE] |", "|---|---|---|---|---|---|---|---|"]
+    for row in zip(out, k, mean, se, expected, z, sampled, zs):
+        lines.append(f"| {row[0]} | {row[1]:g} | {row[2]:.1f} | {row[3]:.2f} | {row[4]:.1f} | {row[5]:+.2f} | "
+                     f"{row[6]:.1f} | {row[7]:+.2f} |")
     return lines
 
 

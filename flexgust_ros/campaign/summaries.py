@@ -168,13 +168,13 @@ def monte_carlo_rice(table):
     t = _ok(table)
     c = _cols(t, (*VARIANT_COLUMNS, "output", "unit", "level_sigma", "level_si", "rms_fd_si", "n0_hz_fd",
                   "rms_sampled_si", "n0_hz_sampled",
-                  "rms_td_si", "up_crossings", "down_crossings", "rice_expected", "peak_max_si", "peak_min_si",
-                  "expected_peak_si", "counted_s", "seed"))
+                  "rms_td_si", "up_crossings", "down_crossings", "rice_expected", "sampled_expected", "peak_max_si",
+                  "peak_min_si", "expected_peak_si", "counted_s", "seed"))
     if "output" not in c or not len(c["output"]):  # no case of the analysis succeeded
         return None
     rows = {k: [] for k in (*VARIANT_COLUMNS, "output", "unit", "level_sigma", "level_si", "n_seeds", "counted_s",
-                            "rice_expected", "mean_up", "mean_down", "mean_count", "standard_error",
-                            "poisson_standard_error", "difference_in_se", "rms_fd_si", "rms_sampled_si",
+                            "rice_expected", "sampled_expected", "mean_up", "mean_down", "mean_count", "standard_error",
+                            "poisson_standard_error", "difference_in_se", "sampled_difference_in_se", "rms_fd_si", "rms_sampled_si",
                             "n0_hz_fd", "n0_hz_sampled", "mean_rms_td_si",
                             "mean_peak_max_si", "mean_peak_min_si", "expected_peak_si")}
     for key, idx in _groups(c, (*VARIANT_COLUMNS, "output", "level_sigma")).items():
@@ -192,6 +192,8 @@ def monte_carlo_rice(table):
         rows["n_seeds"].append(int(n))
         rows["counted_s"].append(float(c["counted_s"][idx[0]]))
         rows["rice_expected"].append(rice)
+        sampled = float(c["sampled_expected"][idx[0]]) if "sampled_expected" in c else math.nan
+        rows["sampled_expected"].append(sampled)
         rows["mean_up"].append(float(np.mean(c["up_crossings"][idx])))
         rows["mean_down"].append(float(np.mean(c["down_crossings"][idx])))
         rows["mean_count"].append(float(np.mean(both)))
@@ -199,6 +201,7 @@ def monte_carlo_rice(table):
         # the mean of up and down counts over n seeds if crossings were independent events
         rows["poisson_standard_error"].append(math.sqrt(rice / (2 * n)))
         rows["difference_in_se"].append((float(np.mean(both)) - rice) / se if se > 0 else math.nan)
+        rows["sampled_difference_in_se"].append((float(np.mean(both)) - sampled) / se if se > 0 else math.nan)
         for k in ("rms_fd_si", "rms_sampled_si", "n0_hz_fd", "n0_hz_sampled"):
             rows[k].append(float(c[k][idx[0]]))
         rows["mean_rms_td_si"].append(float(np.mean(c["rms_td_si"][idx])))

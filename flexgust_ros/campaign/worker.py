@@ -89,8 +89,12 @@ class VariantResources:
         return sim
 
     def predicted(self, plant, dt_s, turbulence, names):
-        """(frequency-domain statistics of ``names``, (RMS, N0 [Hz]) of the sampled system or None for the
-        nonlinear plant) for a stochastic gust; cached (the seed does not matter)."""
+        """(frequency-domain statistics of ``names``, (RMS, N0 [Hz], 1 - rho(dt)) of the sampled system or
+        None for the nonlinear plant) for a stochastic gust; cached (the seed does not matter).
+
+        rho(dt) = R(dt) / R(0) is the correlation of consecutive samples, from the sampled sequence's
+        exact PSD phi: 1 - rho = int phi (1 - cos w dt) dw / int phi dw, written with 2 sin^2(w dt / 2)
+        so that the small difference from 1 is not lost to rounding."""
         key = (plant, dt_s, turbulence.kernel_key(), names)
         hit = self._predicted.get(key)
         if hit is None:
@@ -99,7 +103,9 @@ class VariantResources:
             if isinstance(sim, LinearPlant):
                 rms, w, psd = sampled_output_statistics(sim, list(names))
                 m2 = np.trapezoid(psd * w[:, None] ** 2, w, axis=0)
-                sampled = (rms, np.sqrt(m2 / psd_integral(w, psd)) / (2.0 * np.pi))
+                var = psd_integral(w, psd)
+                decorrelation = psd_integral(w, psd * 2.0 * np.sin(0.5 * w * dt_s)[:, None] ** 2) / var
+                sampled = (rms, np.sqrt(m2 / var) / (2.0 * np.pi), decorrelation)
             hit = self._predicted[key] = (sim.predicted_statistics(list(names)), sampled)
         return hit
 
