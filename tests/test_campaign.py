@@ -430,11 +430,11 @@ def test_monte_carlo_level_crossings_agree_with_rice_within_their_sampling_error
     the crossings that fall between samples (measured: 2-4 % for the midspan shear F3, whose PSD
     reaches pi/dt).  The tip vertical velocity's and the shear's mean counts agree with it within 3
     standard errors (seed-to-seed scatter / sqrt(16)) at every level (measured: within 0.9 SE, F3
-    within 2.8 SE).  The midspan bending moment carries a known difference on top (measured: its
-    time-domain RMS 5 % above the prediction and its zero-level count 11 % below, -5 SE; the lightly
-    damped phugoid dominates it, and a sampling effect it is not: the sampled count is within 0.3 %
-    of Rice's), so it is held to 3 standard errors plus 15 % of the count; Rice's count itself must
-    exceed the sampled one, by at most 5 %."""
+    within 2.8 SE).  The midspan bending moment of these 16 seeds is off by more than their standard
+    error suggests (measured: RMS 5 % above the prediction, zero-level count 11 % below, -5 SE): its
+    slow phugoid content makes 20-minute records scatter widely, and 32 other seeds (17-48) agree
+    within 1.3 SE (docs/campaigns.md#monte-carlo), so it is held to 3 standard errors plus 15 % of
+    the count; Rice's count itself must exceed the sampled one, by at most 5 %."""
     from flexgust_ros.campaign.summaries import monte_carlo_rice
     from flexgust_ros.campaign.store import ResultStore
 

@@ -15,9 +15,29 @@ is checked by the parameter validation without ROS.
 
 from __future__ import annotations
 
-from ..errors import InputError
-from ..recording.bag import BagTopic, BagWriter, CdrLength
+from ..errors import FlexgustError, InputError
+from ..recording.bag import BagTopic, BagWriter, CdrLength, check_bag_path
 from . import interface as ifc
+
+
+def check_bag_parameters(path, topics):
+    """Before the trim: a bad ``bag.path`` (its parent missing, not writable, the directory there
+    already) or an unknown name in ``bag.topics`` raises at once (InputError)."""
+    if path:
+        check_bag_path(path)
+        bag_endpoints(topics)
+
+
+def open_node_bag(path, topics, sensor_layout, node_name, namespace, dt_ns, on_error):
+    """The node's :class:`BagRecorder`, made once the simulator has named its sensor topics
+    (``sensor_layout``, None without sensors); None without ``bag.path``."""
+    if not path:
+        return None
+    try:
+        sensors = ifc.sensor_topics(sensor_layout) if sensor_layout is not None else []
+        return BagRecorder(path, bag_endpoints(topics, sensors), node_name, namespace, dt_ns, on_error)
+    except (FlexgustError, OSError) as exc:
+        raise InputError(f'bag.path {path}: {exc}') from None
 
 
 def bag_endpoints(names, sensors=None):
@@ -62,6 +82,7 @@ class BagRecorder:
     """
 
     def __init__(self, path, endpoints, node_name, namespace, dt_ns, on_error=None):
+        self.topics = tuple(endpoints)
         self._name = {ep: ep.path(node_name, namespace) for ep in endpoints}
         self.writer = BagWriter(path, [BagTopic(self._name[ep], ep.type_name, ep.qos.reliability, ep.qos.durability,
                                                 ep.qos.depth) for ep in endpoints])

@@ -47,10 +47,9 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from ..errors import FlexgustError
-from ..recording.bag import check_bag_path
 from . import conversions as cv
 from . import interface as ifc
-from .bag import BagRecorder, bag_endpoints
+from .bag import check_bag_parameters, open_node_bag
 from .build import BuildProcess, build_simulation
 from .commands import WarnThrottle
 from .diagnostics import Problems, level_and_message, state_text, status_values
@@ -111,13 +110,9 @@ class FlexgustNode(Node):
         self._dt_ns = int(round(self._dt_s * _NS))
         self._cache_live()
         settings = self._settings()
-        self._bag = None
-        bag_path = self._p('bag.path')
         try:  # a bad sensors file or bag path ends the start before the seconds of trimming
             sensors, sensors_path = load_sensors(self._p('sensors.file'))
-            if bag_path:  # checked before the slow start-up; the bag is created once the simulator is built
-                check_bag_path(bag_path)
-                bag_topics = bag_endpoints(self._p('bag.topics'))
+            check_bag_parameters(self._p('bag.path'), self._p('bag.topics'))
         except FlexgustError as exc:
             raise StartupError(str(exc)) from None
         self.get_logger().info(
@@ -149,14 +144,12 @@ class FlexgustNode(Node):
         self._prediction = None  # (Built, future)
         self._problems = Problems()
         self._window = WindowStats()
-        if bag_path:
-            try:  # now with the sensor topics, which the built simulator names
-                bag_topics = bag_endpoints(self._p('bag.topics'), ifc.sensor_topics(self._session.sensors.layout)
-                                           if self._session.sensors is not None else [])
-                self._bag = BagRecorder(bag_path, bag_topics, self.get_name(), self.get_namespace(), self._dt_ns,
-                                        self._on_bag_error)
-            except (FlexgustError, OSError) as exc:
-                raise StartupError(f'bag.path {bag_path}: {exc}') from None
+        try:  # now with the sensor topics, which the built simulator names
+            self._bag = open_node_bag(self._p('bag.path'), self._p('bag.topics'),
+                                      None if sensors is None else self._session.sensors.layout, self.get_name(),
+                                      self.get_namespace(), self._dt_ns, self._on_bag_error)
+        except FlexgustError as exc:
+            raise StartupError(str(exc)) from None
         try:
             self._session.sink = open_sink(self._p('rerun.mode'), self._p('rerun.path'), self._p('rerun.url'),
                                            self._sim, self.get_logger())
@@ -167,7 +160,7 @@ class FlexgustNode(Node):
                 self._bag.abort()  # the node does not start: no half-written bag
             raise
         if self._bag is not None:
-            self.get_logger().info(f'recording {len(bag_topics)} topics into the bag {self._bag.writer.path}')
+            self.get_logger().info(f'recording {len(self._bag.topics)} topics into the bag {self._bag.writer.path}')
         self._log_ready()
         if not self._paused:
             self._kick()
@@ -239,7 +232,7 @@ class FlexgustNode(Node):
             self._out.sensors(self._session.sensors.layout)
         for topic, cb in ((ifc.COMMAND, self._on_command), (ifc.COMMANDS, self._on_commands),
                           (ifc.THRUST, self._on_thrust)):
-            self.create_subscription(topic.type_class(), topic.name, cb, topic.qos.profile())
+            self.create_subscription(topic.type_class(), topic.name, self._recorded(topic, cb), topic.qos.profile())
         slow = ReentrantCallbackGroup()  # coroutine services: await workers without blocking the stream
         for srv, cb, group in ((ifc.SRV_COMPUTE_RMS, self._on_compute_rms, slow), (ifc.SRV_RESET, self._on_reset, slow),
                                (ifc.SRV_RETRIM, self._on_retrim, slow), (ifc.SRV_PAUSE, self._on_pause, None)):
@@ -418,9 +411,15 @@ class FlexgustNode(Node):
         if suppressed is not None:
             self.get_logger().warning(text + (f' ({suppressed} more like it not shown)' if suppressed else ''))
 
+    def _recorded(self, topic, callback):
+        """``callback`` of a subscription to ``topic``, after the bag (if any) has recorded the message."""
+        def on_message(msg):
+            if self._bag is not None:
+                self._bag.record(topic, msg, self._session.t_ns)
+            callback(msg)
+        return on_message
+
     def _on_command(self, msg):
-        if self._bag is not None:
-            self._bag.record(ifc.COMMAND, msg, self._session.t_ns)
         if not self._session.input.joint(msg, self._session.t_ns):
             return
         # the awaited answer releases the step (while paused it is kept for the resume)
@@ -429,13 +428,9 @@ class FlexgustNode(Node):
             self._lockstep_release()
 
     def _on_commands(self, msg):
-        if self._bag is not None:
-            self._bag.record(ifc.COMMANDS, msg, self._session.t_ns)
         self._session.input.array(msg, self._session.t_ns)
 
     def _on_thrust(self, msg):
-        if self._bag is not None:
-            self._bag.record(ifc.THRUST, msg, self._session.t_ns)
         self._session.input.thrust(msg, self._session.t_ns, self._live['thrust_max_n'])
 
     # -------------------------------------------------------------- wall-rate outputs
