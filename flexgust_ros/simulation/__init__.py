@@ -32,7 +32,6 @@ from .interface import (GUST_QUANTITY, GUST_UNIT, LOAD_QUANTITIES, LOAD_UNITS, R
                         OutputLayout, PlantKind, Simulator, SimulatorDescription, Stability, TrimValues)
 from .kinematics import body_to_flight, world_points
 from .linear import LinearPlant
-from .nonlinear import NonlinearPlant
 from .record import NPZ_KEYS, SimulationRecord, write_npz_atomic
 from .settings import MAX_STEP_S, STOCHASTIC_MODELS, SimulationSettings, TurbulenceSettings
 from .snapshot import Snapshot
@@ -55,8 +54,20 @@ def build_simulator(aircraft_or_point, settings: SimulationSettings = Simulation
     if settings.plant is PlantKind.LINEAR:
         return LinearPlant(op, dt_s=settings.dt_s, turbulence=settings.turbulence, projection=settings.projection)
     if settings.plant is PlantKind.NONLINEAR:
+        from .nonlinear import NonlinearPlant
+
         return NonlinearPlant(op, dt_s=settings.dt_s, turbulence=settings.turbulence, projection=settings.projection)
     raise InputError(f"plant {settings.plant.value!r} is not available")
+
+
+def __getattr__(name):
+    # the nonlinear plant imports numba and its compiled kernels (0.3-0.4 s): loaded when first used,
+    # so that a linear run, the node with the linear plant and every CLI command start without it
+    if name == "NonlinearPlant":
+        from .nonlinear import NonlinearPlant
+
+        return NonlinearPlant
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 __all__ = [
