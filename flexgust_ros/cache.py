@@ -1,10 +1,13 @@
-"""A disk cache of the set-up that is a pure function of its inputs: operating points and turbulence kernels.
+"""A disk cache of the set-up that is a pure function of its inputs: operating points, turbulence
+kernels and the frequency-domain predictions a run is compared with.
 
 Trimming, linearizing and decomposing the default aircraft takes about 3 s, and designing the
 non-uniform turbulence kernels at dt = 0.01 s another 3-4 s; a one-hour ``flexgust simulate`` runs
 in about 4 s.  Both set-up results depend only on their inputs (the aircraft; the turbulence
 model, sigma, L, the strip positions, dt and the airspeed) and on the code that computes them, so
-they are kept on disk and loaded (8 ms and about 0.2 s) when the same inputs come again.
+they are kept on disk and loaded (8 ms and about 0.2 s) when the same inputs come again; so is the
+frequency-domain RMS prediction that ``flexgust simulate`` compares a run with (0.5-1 s; keyed by
+:attr:`~flexgust_ros.analysis.operating_point.OperatingPoint.digest` and the plant's settings).
 
 What makes a hit exact: the key is the SHA-256 of the pickled inputs, the digest of every
 ``.py`` file of this package, and the versions of Python, numpy, scipy and numba.  Any change of
@@ -97,18 +100,21 @@ def cached(kind: str, inputs, build):
         pass
     except Exception:  # a torn or foreign file: rebuilt and rewritten below
         pass
-    value = build()
-    _store(where, path, value)
-    return value, False
+    # the value returned is the stored one read back, so that the first run and every later one
+    # use the very same object (some objects pickle a few bytes differently before a round trip,
+    # which would make keys derived from them, such as OperatingPoint.digest, miss once)
+    data = pickle.dumps(build(), protocol=5)
+    _store(where, path, data)
+    return pickle.loads(data), False
 
 
-def _store(where: Path, path: Path, value) -> None:
+def _store(where: Path, path: Path, data: bytes) -> None:
     try:
         where.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.stem[:40]}.", suffix=".tmp", dir=where)
         try:
             with os.fdopen(fd, "wb") as f:
-                pickle.dump(value, f, protocol=5)
+                f.write(data)
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

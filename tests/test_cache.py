@@ -1,5 +1,6 @@
 """The disk cache of operating points and turbulence kernels (flexgust_ros/cache.py)."""
 import os
+import types
 import pickle
 
 import numpy as np
@@ -100,10 +101,38 @@ def test_a_simulator_from_the_cache_is_bit_for_bit_the_solved_one(cache_in):
 
     settings = SimulationSettings(dt_s=0.05, turbulence=TurbulenceSettings(model=TurbulenceModel.NON_UNIFORM,
                                                                           sigma_mps=0.3048, seed=7))
-    runs = []
+    from flexgust_ros.simulation import rms_comparison
+
+    runs, comparisons = [], []
     for _ in range(2):
         sim = build_simulator(load_aircraft(), settings)
-        runs.append((sim.operating_point.timings_s, sim.run(400).loads))
+        rec = sim.run(400)
+        runs.append((sim.operating_point.timings_s, rec.loads))
+        y = np.column_stack([rec.perturbation(n) for n in ('M2@16r', 'F3@16r')])
+        comparisons.append(rms_comparison(sim, y, ['M2@16r', 'F3@16r']))
     assert 'modes' in runs[0][0] and set(runs[1][0]) == {'cache_load'}
-    assert [p.split('-')[0] for p in _entries(cache_in)] == ['operating', 'turbulence']
+    # one entry each: the second run hit all three (the frequency-domain prediction of the RMS too)
+    assert [p.split('-')[0] for p in _entries(cache_in)] == ['operating', 'rms', 'turbulence']
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    assert comparisons[0] == comparisons[1]
+
+
+def test_a_miss_returns_the_object_a_later_hit_loads(cache_in):
+    """The first run and later ones use equal objects down to their pickled bytes, so that keys
+    derived from a cached result (the operating point's digest) hit from the second run on."""
+    class Drifting:
+        """Pickles differently before and after a round trip (as the colored Jacobians do)."""
+        def __init__(self):
+            self.fresh = True
+
+        def __reduce__(self):
+            return (_revived, ())
+
+    first, _ = cache.cached('thing', 1, Drifting)
+    second, hit = cache.cached('thing', 1, Drifting)
+    assert hit and pickle.dumps(first) == pickle.dumps(second)
+    assert not hasattr(first, 'fresh')
+
+
+def _revived():
+    return types.SimpleNamespace()

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
+import hashlib
+import pickle
 import time
 from dataclasses import dataclass, field
 
@@ -35,6 +38,12 @@ class OperatingPoint:
     @property
     def aircraft(self) -> Aircraft:
         return self.trim.aircraft
+
+    @functools.cached_property
+    def digest(self) -> str:
+        """SHA-256 of the pickled trim, linearization and modes (not the timings): the key of what is
+        computed from this point in the disk cache (:mod:`flexgust_ros.cache`)."""
+        return hashlib.sha256(pickle.dumps((self.trim, self.lin, self.modes), protocol=5)).hexdigest()
 
     @classmethod
     def solve(cls, aircraft: Aircraft, *, trim: TrimResult | None = None, lin: LinearModel | None = None,

@@ -171,6 +171,24 @@ def transient_s(sim: Simulator, time_constants=10.0):
     return time_constants / float(np.min(rates))
 
 
+def _predictions(sim: Simulator, names, check_grid):
+    """(frequency-domain statistics, sampled-system RMS or None) of ``names``: 0.5-1 s of work that
+    depends on the operating point, the plant's settings (not the seed) and the names only, so it is
+    kept in the disk cache (:mod:`flexgust_ros.cache`) beside the point it comes from."""
+    from ..cache import cache_dir, cached
+
+    def compute():
+        fd = sim.predicted_statistics(names, check_grid=check_grid)
+        sampled = sampled_output_statistics(sim, names)[0] if isinstance(sim, LinearPlant) else None
+        return fd, sampled
+
+    if cache_dir() is None:  # no key needed (the point's digest pickles 27 MB)
+        return compute()
+    settings = {k: v for k, v in sim.settings().items() if k != "seed"}
+    key = (sim.operating_point.digest, type(sim).__name__, sorted(settings.items()), tuple(names), bool(check_grid))
+    return cached("rms-prediction", key, compute)[0]
+
+
 def rms_comparison(sim: Simulator, y, names, labels=None, *, skip_s=None, check_grid=False,
                    batch_s=None):
     """Time-domain RMS of the perturbation records ``y`` (n_steps, len(names)) beside the frequency
@@ -218,9 +236,8 @@ def rms_comparison(sim: Simulator, y, names, labels=None, *, skip_s=None, check_
     used = y[k0:]
     T = used.shape[0] * dt
     td = np.sqrt(np.mean(used ** 2, axis=0))
-    fd = sim.predicted_statistics(names, check_grid=check_grid)
+    fd, sampled = _predictions(sim, names, check_grid)
     fd_rms = np.array([fd[nm] for nm in names])
-    sampled = sampled_output_statistics(sim, names)[0] if isinstance(sim, LinearPlant) else None
     icorr = integral_correlation_time_s(fd.omega_radps, fd.psd)
     rel_se = np.sqrt(icorr / (2.0 * T))
     batch_s = 600.0 if batch_s is None else float(batch_s)
