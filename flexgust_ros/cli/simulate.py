@@ -19,7 +19,10 @@ the run keeps no record in memory, and a run that is interrupted (Ctrl-C: exit s
 line naming the file and the steps it holds; or killed) or stopped by the plant leaves a readable
 file with every chunk done.  ``--npz FILE`` writes :data:`~flexgust_ros.simulation.NPZ_KEYS`
 (uncompressed: the whole record is held in memory, for short runs), through a temporary file
-renamed on success; ``--rrd FILE`` likewise.  Every path is checked before the run, and no two may
+renamed on success; ``--rrd FILE`` likewise.  ``--sensors FILE`` feeds every snapshot to a
+:class:`~flexgust_ros.simulation.sensors.SensorHistory`: with ``--out`` its samples go into the same
+record batches (columns ``imu/...``, ``strain/...``; the history holds one chunk of rows), with
+``--npz`` it keeps them all for the ``.npz``.  Every path is checked before the run, and no two may
 name the same file.
 """
 
@@ -87,7 +90,8 @@ def add_parser(sub):
                                                  "whole record is held in memory)")
     p.add_argument("--sensors", metavar="FILE",
                    help="simulate the IMUs and strain gauges of a sensor file (config/sensors.yaml); their samples go "
-                        "to --npz (the run then steps one snapshot at a time)")
+                        "to --out (streamed, in the same batches) and --npz (the run then steps one snapshot at a "
+                        "time)")
     return p
 
 
@@ -224,9 +228,11 @@ def run(args):
         desc = sim.description
         history = None
         if opt["sensors"] is not None:  # checked against the plant (rates, stations) before any file is opened
-            from ..simulation.sensors import SensorHistory, SensorModel, sensor_generators
+            from ..simulation.sensors import SensorHistory, SensorModel
 
-            history = SensorHistory(SensorModel(desc, opt["sensors"], sensor_generators(int(args.seed))))
+            # the samples are kept whole only for --npz; --out takes the rows of each chunk
+            history = SensorHistory(SensorModel.from_seed(desc, opt["sensors"], int(args.seed)),
+                                    keep=opt["npz"] is not None, rows=opt["out"] is not None)
         run_settings = {**sim.settings(), "duration_s": opt["duration_s"], "n_steps": n,
                         "sigma_ft_per_s": opt["sigma_mps"] / FT_M, "length_scale_ft": opt["length_scale_m"] / FT_M,
                         "center_pod_lb": aircraft.center_pod_mass_kg / LBM_KG}
@@ -269,7 +275,7 @@ def run(args):
             if opt["out"] is not None:
                 from ..recording.results import ResultsWriter
 
-                writer = ResultsWriter(opt["out"], desc, run_settings,
+                writer = ResultsWriter(opt["out"], desc, run_settings, sensors=history,
                                        metadata={"command": "flexgust simulate", "gust_model": model.value})
             t_run = time.perf_counter()
             try:

@@ -53,6 +53,42 @@ was not closed (its writer was killed, or is still writing).
 
 The shape (node positions) of a record is not written: it is evaluated at a stride only, and the
 geometry columns carry the deflections that summarise it.
+
+Sensors
+-------
+A writer given a :class:`~flexgust_ros.simulation.sensors.SensorHistory` (``sensors=``, made with
+``rows=True`` and fed the run's snapshots: ``flexgust simulate --sensors --out``) appends the
+sensor samples to the same record batches, after the plant's columns, from
+:func:`~flexgust_ros.simulation.sensors.sensor_columns` (the sensor layout's labels, the names of the
+topics and of the ``.npz``):
+
+=============  ===================================  ==============================================
+group          columns                              meaning
+=============  ===================================  ==============================================
+``imu``        ``imu/t``, ``imu/center_pod/f_x``    [s] when the sample published at this step was
+               ... ``imu/right_tip/q_w``            taken (t - latency); per station f_x f_y f_z
+                                                    [m/s^2], omega_x omega_y omega_z [rad/s] (station
+                                                    FLU), q_x q_y q_z q_w [-] (station frame in the
+                                                    flight frame): the measurement
+``strain``     ``strain/t``, ``strain/M2@16r`` ...  [s] as above; the measured moment [N m] of each
+                                                    bridge (``M2@16r`` alone is the plant's exact load)
+=============  ===================================  ==============================================
+
+A row holds what the sensors publish at that step, as the node's topics do; at a step where a group
+publishes nothing (its rate a divisor of the step rate, or before its latency has passed) the
+group's columns are null (Arrow's validity bitmap; the values under it are NaN, so a reader that
+ignores validity sees NaN).  Why these columns and not a table of their own: an Arrow IPC stream has
+one schema, and a second stream in a second file would break "one file holds every step written";
+a sample is known at the step it is published, so every batch carries the samples of its own steps
+and nothing waits for a later chunk; a reader finds a sample beside the loads and motion of the same
+step.  The cost is the nulls between samples at rates below the step rate (the values buffer is not
+compacted; at the defaults, 100 Hz at dt = 0.01 s, there are none).  The schema metadata key
+``flexgust.sensors`` holds the sensor settings (noise, rates, latencies, the densities, as the
+sensor file), ``seed`` (the generators are ``sensor_generators(seed)``, apart from the gust's) and
+the layout (labels, steps per sample, latencies, per-sample noise variances).
+:func:`read_results` gives the samples back as ``ResultsFile.sensors``, the arrays of
+:data:`~flexgust_ros.simulation.sensors.SENSOR_NPZ_KEYS` (bit for bit those of the run's
+in-memory ``SensorHistory``), :func:`iter_results` chunk by chunk.
 """
 
 from __future__ import annotations
@@ -72,6 +108,7 @@ from ..errors import FlexgustError, InputError
 from ..simulation import SimulationRecord
 from ..simulation.interface import OutputLayout
 from ..simulation.record import concatenate_records
+from ..simulation.sensors import SensorHistory, SensorLayout, sensor_arrays, sensor_settings_json
 
 #: the value of the schema metadata key ``flexgust.format``
 FORMAT = "flexgust-results/1"
@@ -82,6 +119,8 @@ GROUPS = (("time", "t_s"), ("loads", "loads"), ("rigid", "rigid"), ("vz", "vz_mp
 ATTITUDE_NAMES = ("roll", "pitch", "heading")
 POSITION_NAMES = ("x", "y", "z")
 _END_KEY = b"flexgust.end"
+#: the column groups of a writer's ``sensors`` (after :data:`GROUPS`)
+SENSOR_GROUPS = ("imu", "strain")
 
 
 class ResultsFileError(FlexgustError, OSError):
@@ -177,7 +216,7 @@ def _versions(plant):
     return out
 
 
-def _readme():
+def _readme(sensors=False):
     lines = [f"{FORMAT}: Arrow IPC stream, one record batch per chunk of steps, one float64 column per scalar",
              "(field metadata: unit, group). Groups, in column order: " + ", ".join(g for g, _ in GROUPS) + ".",
              "t [s] = k dt, the start of the step; loads M1 M2 M3 [N m] F3 [N] at node sides 'M2@16r' (node from the",
@@ -187,7 +226,25 @@ def _readme():
              "deflections [rad] by surface name; roll pitch heading [rad]; x y z [m] flight frame. Loads, rigid, vz and",
              "geometry are trim + perturbation (trim values in flexgust.description). The last, empty batch's custom",
              "metadata flexgust.end = {status, message, steps}; without it the writer did not close (killed)."]
+    if sensors:
+        lines += ["Sensors (groups imu, strain; settings, seed and layout in flexgust.sensors): what is published at",
+                  "the step, null where a group publishes nothing. imu/t, strain/t [s] when that sample was taken;",
+                  "imu/<station>/f_x f_y f_z [m/s^2] omega_x omega_y omega_z [rad/s] (station FLU) q_x q_y q_z q_w;",
+                  "strain/<load label> [N m] measured moment."]
     return "\n".join(lines)
+
+
+def _sensors_doc(history):
+    import dataclasses
+
+    model = history.model
+    return {"settings": json.loads(sensor_settings_json(model.settings)), "seed": model.seed,
+            "generators": "flexgust_ros.simulation.sensors.sensor_generators(seed)",
+            "layout": dataclasses.asdict(model.layout)}
+
+
+def _sensor_layout(doc):
+    return SensorLayout(**{k: tuple(v) if isinstance(v, list) else v for k, v in doc["layout"].items()})
 
 
 @contextlib.contextmanager
@@ -232,6 +289,14 @@ class ResultsWriter:
         its ``seed`` is also written as ``flexgust.seed``.
     metadata : dict, optional
         Extra JSON-serialisable keys (``flexgust.metadata``), e.g. what the command line asked for.
+    sensors : SensorHistory, optional
+        Made with ``rows=True`` and given every snapshot of the run (``on_snapshot`` of the generic
+        :meth:`~flexgust_ros.simulation.Simulator.run`): each :meth:`write` appends the sensor rows of
+        its chunk's steps (module docstring, Sensors)::
+
+            history = SensorHistory(SensorModel.from_seed(desc, sensor_settings, seed), keep=False, rows=True)
+            with ResultsWriter("run.arrows", desc, sim.settings(), sensors=history) as out:
+                Simulator.run(sim, n_steps, keep=False, on_chunk=out, on_snapshot=history)
 
     Attributes
     ----------
@@ -243,11 +308,28 @@ class ResultsWriter:
         How it was closed (None while open).
     """
 
-    def __init__(self, path, description, settings, *, metadata=None):
+    def __init__(self, path, description, settings, *, metadata=None, sensors=None):
         pa = self._pa = _pyarrow()
         self.path = Path(path)
         self.description = description
-        self.columns = result_columns(description)
+        if sensors is not None and not (isinstance(sensors, SensorHistory) and sensors.rows):
+            raise InputError("sensors must be a SensorHistory made with rows=True (it keeps the rows of each chunk), "
+                             f"got {type(sensors).__name__}")
+        self.sensors = sensors
+        plant_columns = result_columns(description)
+        sensor_cols = () if sensors is None else tuple(Column(*c) for c in sensors.columns)
+        self.columns = plant_columns + sensor_cols
+        self._n_plant = len(plant_columns)
+        #: (rows of the block, row of the sample time) of each sensor group: the group is null where its time is NaN
+        self._nullable = []
+        for g in SENSOR_GROUPS:
+            idx = [i for i, c in enumerate(self.columns) if c.group == g]
+            if idx:
+                self._nullable.append((slice(idx[0], idx[-1] + 1), idx[0]))
+        names = [c.name for c in self.columns]
+        if len(set(names)) != len(names):
+            dup = sorted({n for n in names if names.count(n) > 1})
+            raise InputError(f"result file columns {dup} appear twice (a sensor station named like an output?)")
         lay = description.outputs
         #: columns of each group: a record of another plant is refused, not written into wrong columns
         self._widths = {"loads": lay.n_loads, "rigid": len(lay.rigid_names), "vz": lay.n_nodes,
@@ -259,12 +341,14 @@ class ResultsWriter:
                     "flexgust.settings": json.dumps(settings, sort_keys=True, allow_nan=False),
                     "flexgust.seed": seed, "flexgust.versions": json.dumps(_versions(description.plant.value)),
                     "flexgust.metadata": json.dumps(metadata or {}, sort_keys=True, allow_nan=False),
-                    "flexgust.readme": _readme()}
+                    "flexgust.readme": _readme(sensors is not None)}
+            if sensors is not None:
+                meta["flexgust.sensors"] = json.dumps(_sensors_doc(sensors), allow_nan=False)
         except (TypeError, ValueError) as exc:
             raise InputError(f"result file metadata must be JSON-serialisable and finite: {exc}") from None
-        self.schema = pa.schema([pa.field(c.name, pa.float64(), nullable=False,
-                                          metadata={"unit": c.unit, "group": c.group}) for c in self.columns],
-                                metadata=meta)
+        self.schema = pa.schema([pa.field(c.name, pa.float64(), nullable=i >= self._n_plant,
+                                          metadata={"unit": c.unit, "group": c.group})
+                                 for i, c in enumerate(self.columns)], metadata=meta)
         self.steps = 0
         self.t_last_s = None
         self.status = None
@@ -285,9 +369,16 @@ class ResultsWriter:
             raise
 
     def _columns_of(self, record):
-        """The (n_columns, n) float64 block of ``record``, one contiguous row per column."""
+        """The (n_columns, n) float64 block of ``record`` (and the sensors' rows of its steps), one
+        contiguous row per column."""
         n = record.n_steps
         block = np.empty((len(self.columns), n))
+        if self.sensors is not None:
+            rows = self.sensors.take_columns()
+            if rows.shape[1] != n:
+                raise InputError(f"the sensors saw {rows.shape[1]} steps since the last chunk, the record has {n}: "
+                                 "give the SensorHistory every snapshot of the run (on_snapshot of Simulator.run)")
+            block[self._n_plant:] = rows
         i = 0
         for group, attr in GROUPS:
             a = getattr(record, attr)
@@ -307,7 +398,17 @@ class ResultsWriter:
         """A record batch of the rows of ``block`` (no copy: each column's buffer is a row of it)."""
         pa = self._pa
         n = block.shape[1]
-        arrays = [pa.Array.from_buffers(pa.float64(), n, [None, pa.py_buffer(row)]) for row in block]
+        validity = [None] * block.shape[0]
+        nulls = [0] * block.shape[0]
+        for rows, t in self._nullable:
+            valid = ~np.isnan(block[t])
+            n_null = n - int(np.count_nonzero(valid))
+            if n_null:
+                bits = pa.py_buffer(np.packbits(valid, bitorder="little"))  # Arrow's bitmaps: LSB first
+                for i in range(rows.start, rows.stop):
+                    validity[i], nulls[i] = bits, n_null
+        arrays = [pa.Array.from_buffers(pa.float64(), n, [v, pa.py_buffer(row)], null_count=k)
+                  for row, v, k in zip(block, validity, nulls)]
         return pa.RecordBatch.from_arrays(arrays, schema=self.schema)
 
     def write(self, record):
@@ -398,6 +499,12 @@ class ResultsFile:
     seed : int or None
     units : dict
         SI unit of every column.
+    sensors : dict or None
+        The sensor samples (``flexgust simulate --sensors``): the arrays of
+        :data:`~flexgust_ros.simulation.sensors.SENSOR_NPZ_KEYS`, those of the run's in-memory
+        ``SensorHistory`` bit for bit; None if the file has no sensors.
+    sensor_metadata : dict or None
+        ``flexgust.sensors``: ``settings``, ``seed``, ``layout``.
     """
 
     path: Path
@@ -412,6 +519,8 @@ class ResultsFile:
     metadata: dict
     seed: int | None
     units: dict = field(default_factory=dict)
+    sensors: dict | None = None
+    sensor_metadata: dict | None = None
 
 
 class _Reader:
@@ -453,12 +562,39 @@ class _Reader:
         for g, _ in GROUPS:
             idx = [i for i, x in enumerate(groups) if x == g]
             self._slices[g] = slice(idx[0], idx[-1] + 1) if idx else slice(0, 0)
+        self.sensor_metadata = self.sensor_layout = None
+        if "flexgust.sensors" in meta:
+            self.sensor_metadata = json.loads(meta["flexgust.sensors"])
+            self.sensor_layout = _sensor_layout(self.sensor_metadata)
+            for g in SENSOR_GROUPS:
+                idx = [i for i, x in enumerate(groups) if x == g]
+                self._slices[g] = slice(idx[0], idx[-1] + 1)
         self.end = None
         self.incomplete_tail = False
+
+    def _samples(self, cols, g):
+        """(sample times, values (n_samples, n_values)) of sensor group ``g`` in a batch's columns."""
+        s = self._slices[g]
+        t = cols[s.start]
+        valid = t.is_valid().to_numpy(zero_copy_only=False)
+        values = np.empty((int(np.count_nonzero(valid)), s.stop - s.start - 1))
+        for j, c in enumerate(cols[s.start + 1:s.stop]):
+            values[:, j] = c.to_numpy(zero_copy_only=False)[valid]
+        return t.to_numpy(zero_copy_only=False)[valid], values
+
+    def chunks(self):
+        """Yield (record, sensor samples or None) of every complete batch, the samples as
+        ``(imu_t_s, imu, strain_t_s, strain)``; stops as :meth:`records`."""
+        for record, cols in self._batches():
+            yield record, (None if self.sensor_layout is None else self._samples(cols, "imu") + self._samples(cols, "strain"))
 
     def records(self):
         """Yield the :class:`SimulationRecord` of every complete batch; stop at the end marker, the end
         of the file, or the first incomplete message (:attr:`incomplete_tail`)."""
+        for record, _ in self._batches():
+            yield record
+
+    def _batches(self):
         pa = _pyarrow()
         d, tr = self.description, self.description["trim"]
         n_q = len(d["load_names"]) // d["n_sides"]
@@ -494,9 +630,18 @@ class _Reader:
                     t_s=cols[0].to_numpy(zero_copy_only=True).copy(),
                     loads=group("loads").reshape(n, n_q, d["n_sides"]), rigid=group("rigid"),
                     attitude_rad=group("attitude"), position_m=group("position"), gust_mps=group("gust"),
-                    controls_rad=group("controls"), vz_mps=group("vz"), geometry=group("geometry"), **static)
+                    controls_rad=group("controls"), vz_mps=group("vz"), geometry=group("geometry"), **static), cols
         finally:
             self._source.close()
+
+    def sensor_arrays(self, samples):
+        """The :data:`SENSOR_NPZ_KEYS` arrays of a list of batches' sensor samples (of :meth:`chunks`)."""
+        def cat(k):
+            parts = [x[k] for x in samples]
+            return np.concatenate(parts) if parts else np.empty(0)
+
+        return sensor_arrays(self.sensor_layout, json.dumps(self.sensor_metadata["settings"], sort_keys=True),
+                             cat(0), cat(1), cat(2), cat(3))
 
     def empty_record(self):
         d = self.description
@@ -518,11 +663,23 @@ def iter_records(path):
     yield from _Reader(path).records()
 
 
+def iter_results(path):
+    """Yield (record, sensors) of every complete batch of a result file, in order: the
+    :class:`SimulationRecord` and the :data:`~flexgust_ros.simulation.sensors.SENSOR_NPZ_KEYS`
+    arrays of the samples published in its steps (None without sensors)."""
+    reader = _Reader(path)
+    for record, samples in reader.chunks():
+        yield record, None if samples is None else reader.sensor_arrays([samples])
+
+
 def read_results(path):
     """Read a whole result file: a :class:`ResultsFile` whose ``record`` holds the same arrays as the
-    run's in-memory :class:`SimulationRecord` (bit for bit), without the shape."""
+    run's in-memory :class:`SimulationRecord` (bit for bit), without the shape, and ``sensors`` the
+    sensor samples (as the run's ``SensorHistory.npz_arrays()``) if the file has them."""
     reader = _Reader(path)
-    records = list(reader.records())
+    chunks = list(reader.chunks())
+    records = [r for r, _ in chunks]
+    sensors = None if reader.sensor_layout is None else reader.sensor_arrays([c for _, c in chunks])
     record = concatenate_records(records) if records else reader.empty_record()
     if reader.end is not None:
         status, message = ResultsStatus(reader.end["status"]), reader.end.get("message", "")
@@ -531,4 +688,4 @@ def read_results(path):
     return ResultsFile(path=reader.path, record=record, status=status, message=message, steps=record.n_steps,
                        incomplete_tail=reader.incomplete_tail, settings=reader.settings,
                        description=reader.description, versions=reader.versions, metadata=reader.metadata,
-                       seed=reader.seed, units=reader.units)
+                       seed=reader.seed, units=reader.units, sensors=sensors, sensor_metadata=reader.sensor_metadata)

@@ -376,7 +376,8 @@ class Simulator(abc.ABC):
         on_chunk : callable(SimulationRecord), optional
             Called with the record of every chunk of steps as it is done.
         on_snapshot : callable(Snapshot), optional
-            Called with every snapshot in order (e.g. a :class:`~.sensors.SensorHistory`); only this
+            Called with every snapshot in order, each row of the records (e.g. a
+            :class:`~.sensors.SensorHistory`; the last good snapshot of a failed step too); only this
             generic batch offers it (call ``Simulator.run(plant, ...)`` on a plant with its own).
 
         Returns
@@ -402,6 +403,8 @@ class Simulator(abc.ABC):
                 last = getattr(exc, "snapshot", None)
                 if last is not None:
                     snaps.append(last)
+                    if on_snapshot is not None:  # a row of the record: the sensors see it too
+                        on_snapshot(last)
                 if snaps:
                     rec = record_from_snapshots(self, snaps, shape_stride)
                     if on_chunk is not None:

@@ -23,6 +23,12 @@ accelerometer reads the specific force
 the station, x forward along the local chord (b2), y left (-b1), z up (b3), the rotation
 :data:`~flexgust_ros.analysis.outputs.BEAM_TO_FLU` that the body frame of the reference node uses too.
 
+Result files (``flexgust simulate --sensors --out``, :class:`~flexgust_ros.recording.results.ResultsWriter`
+with ``sensors=``): a :class:`SensorHistory` made with ``rows=True`` also keeps one row per step of
+:func:`sensor_columns` (what is published at that step, NaN where nothing is), only for the steps since
+its last :meth:`SensorHistory.take_columns`, so that the writer appends them to the chunk's record batch
+and the memory stays one chunk whatever the run length.
+
 Noise model (per channel, the convention of IMU calibration tools such as Kalibr): a white noise
 density sigma_w [unit/sqrt(Hz)] gives a sample standard deviation sigma_w sqrt(f_s) at the sample
 rate f_s (two-sided PSD sigma_w^2, one-sided 2 sigma_w^2); a bias random walk density sigma_b
@@ -38,7 +44,7 @@ import numpy as np
 
 from ..analysis.outputs import BEAM_TO_FLU
 from ..config import build_from_mapping, read_yaml
-from ..errors import ConfigError
+from ..errors import ConfigError, InputError
 from .kinematics import attitude_quaternion
 
 #: the wing-tip IMU stations (the pods' come from the aircraft file)
@@ -52,6 +58,13 @@ IMU_CHANNELS = ("f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z", "q_x", "q_
 #: the exact values of a snapshot's ``imu``: the channels, then the truth a filter is scored against: the
 #: station's velocity [m/s] and the gravity direction [-], both in its FLU frame
 IMU_TRUTH = IMU_CHANNELS + ("v_x", "v_y", "v_z", "g_x", "g_y", "g_z")
+#: SI unit of each of :data:`IMU_CHANNELS`
+IMU_CHANNEL_UNITS = ("m/s^2",) * 3 + ("rad/s",) * 3 + ("-",) * 4
+#: prefix of a strain gauge's result-file column (its load label follows, ``strain/M2@16r``; the bare load
+#: label is the plant's exact load)
+STRAIN_PREFIX = "strain/"
+#: last part of the result-file column of a group's sample time (``imu/t``, ``strain/t``)
+SAMPLE_TIME = "t"
 #: spawn key of the sensors' seed sequence (the gust stream uses the seed itself: the two never overlap)
 SENSOR_SPAWN_KEY = 0x5E5
 
@@ -353,9 +366,12 @@ class SensorModel:
     generators : (numpy.random.Generator, numpy.random.Generator)
         For the IMUs and the strain gauges (:func:`sensor_generators` of the run's seed); :meth:`reset`
         takes a new pair.
+    seed : int, optional
+        The seed ``generators`` are :func:`sensor_generators` of, for the record (a result file's
+        metadata); :meth:`from_seed` makes both.
     """
 
-    def __init__(self, description, settings: SensorSettings, generators):
+    def __init__(self, description, settings: SensorSettings, generators, *, seed=None):
         self.description = description
         self.settings = settings
         self.layout = lay = sensor_layout(description, settings)
@@ -379,10 +395,16 @@ class SensorModel:
             np.full(n_s, on * strain.moment_bias_random_walk_n_m_per_sqrt_s / math.sqrt(fs_s)),
             slice(None), np.zeros((buf, n_s)))
         self._imu_sel = np.asarray(lay.imu_index, dtype=int)
-        self.reset(generators)
+        self.reset(generators, seed=seed)
 
-    def reset(self, generators):
-        """Back to t = 0: empty delay lines, zero biases, the new generators."""
+    @classmethod
+    def from_seed(cls, description, settings: SensorSettings, seed):
+        """The model of a run's ``seed``: generators :func:`sensor_generators` (seed), the seed recorded."""
+        return cls(description, settings, sensor_generators(seed), seed=int(seed))
+
+    def reset(self, generators, *, seed=None):
+        """Back to t = 0: empty delay lines, zero biases, the new generators (of ``seed``, if known)."""
+        self.seed = None if seed is None else int(seed)
         self._rng_imu, self._rng_strain = generators
         self._imu.reset()
         self._strain.reset()
@@ -434,40 +456,126 @@ SENSOR_NPZ_KEYS = {
 }
 
 
+def sensor_columns(layout: SensorLayout):
+    """The result-file columns of a :class:`SensorLayout`, in file order: (name, SI unit, group) each.
+
+    Group ``imu``: ``imu/t`` [s], the time the IMU sample published at the row's step was taken
+    (t - latency), then ``imu/<station>/<channel>`` for every station and :data:`IMU_CHANNELS`;
+    group ``strain``: ``strain/t`` [s], then ``strain/<load label>`` [N m] per bridge.  The names
+    are the layout's labels (those of the topics and of :data:`SENSOR_NPZ_KEYS`).
+    """
+    cols = [(IMU_PREFIX + SAMPLE_TIME, "s", "imu")]
+    cols += [(f"{label}/{ch}", unit, "imu") for label in layout.imu_labels
+             for ch, unit in zip(IMU_CHANNELS, IMU_CHANNEL_UNITS)]
+    cols.append((STRAIN_PREFIX + SAMPLE_TIME, "s", "strain"))
+    cols += [(STRAIN_PREFIX + label, "N m", "strain") for label in layout.strain_labels]
+    return tuple(cols)
+
+
+def sensor_settings_json(settings: SensorSettings):
+    """The sensors block as JSON (SI units in the key names): ``sensor_settings_json`` of the ``.npz``
+    and the ``settings`` of a result file's ``flexgust.sensors``."""
+    import dataclasses
+    import json
+
+    return json.dumps(dataclasses.asdict(settings), sort_keys=True)
+
+
+def sensor_arrays(layout: SensorLayout, settings_json, imu_t_s, imu, strain_t_s, strain):
+    """The :data:`SENSOR_NPZ_KEYS` arrays of a run's published samples (one definition for the
+    ``.npz`` of :class:`SensorHistory` and the reader of result files)."""
+    n_i, n_s = len(layout.imu_labels), len(layout.strain_labels)
+    return {
+        "imu_t_s": np.array(imu_t_s, dtype=float).reshape(-1),
+        "imu": np.array(imu, dtype=float).reshape(-1, n_i, len(IMU_CHANNELS)),
+        "imu_labels": np.array(layout.imu_labels),
+        "imu_channels": np.array(IMU_CHANNELS),
+        "strain_t_s": np.array(strain_t_s, dtype=float).reshape(-1),
+        "strain": np.array(strain, dtype=float).reshape(-1, n_s),
+        "strain_labels": np.array(layout.strain_labels),
+        "sensor_settings_json": np.array(settings_json),
+    }
+
+
 class SensorHistory:
     """The samples a :class:`SensorModel` publishes over a run, kept for a file.
 
     Call with each snapshot of the run in order (``Simulator.run(..., on_snapshot=history)``).
+
+    Parameters
+    ----------
+    model : SensorModel
+    keep : bool
+        Keep every sample for :meth:`npz_arrays` (memory grows with the run).
+    rows : bool
+        Keep one row per step of :func:`sensor_columns` for the steps since the last
+        :meth:`take_columns` (a result file's writer takes them with each chunk: memory one chunk).
     """
 
-    def __init__(self, model: SensorModel):
+    def __init__(self, model: SensorModel, *, keep=True, rows=False):
         self.model = model
+        self.keep = bool(keep)
+        self.rows = bool(rows)
+        self.columns = sensor_columns(model.layout)
+        lay = model.layout
+        n_i = len(lay.imu_labels) * len(IMU_CHANNELS)
+        #: where each group's values go in a row: sample time, then the values
+        self._imu_cols = (0, slice(1, 1 + n_i))
+        self._strain_cols = (1 + n_i, slice(2 + n_i, len(self.columns)))
         self._imu, self._imu_t, self._strain, self._strain_t = [], [], [], []
+        self._buffer = np.empty((1024 if self.rows else 0, len(self.columns)))
+        self._n_rows = 0
         self._k = 0
+
+    @property
+    def steps(self):
+        """Snapshots seen so far."""
+        return self._k
+
+    @property
+    def buffered_steps(self):
+        """Rows held for the next :meth:`take_columns`."""
+        return self._n_rows
+
+    @property
+    def buffer_capacity(self):
+        """Rows the row buffer can hold before it grows (it doubles when a chunk needs more)."""
+        return self._buffer.shape[0]
 
     def __call__(self, snapshot):
         s = self.model.update(snapshot, self._k)
         self._k += 1
-        if s.imu is not None:
-            self._imu.append(s.imu)
-            self._imu_t.append(s.imu_t_s)
-        if s.strain is not None:
-            self._strain.append(s.strain)
-            self._strain_t.append(s.strain_t_s)
+        if self.keep:
+            if s.imu is not None:
+                self._imu.append(s.imu)
+                self._imu_t.append(s.imu_t_s)
+            if s.strain is not None:
+                self._strain.append(s.strain)
+                self._strain_t.append(s.strain_t_s)
+        if self.rows:
+            if self._n_rows == self._buffer.shape[0]:
+                grown = np.empty((2 * self._buffer.shape[0], self._buffer.shape[1]))
+                grown[:self._n_rows] = self._buffer[:self._n_rows]
+                self._buffer = grown
+            row = self._buffer[self._n_rows]
+            self._n_rows += 1
+            row.fill(np.nan)
+            for value, t, (ti, sl) in ((s.imu, s.imu_t_s, self._imu_cols), (s.strain, s.strain_t_s, self._strain_cols)):
+                if value is not None:
+                    row[ti] = t
+                    row[sl] = value.ravel()
+
+    def take_columns(self):
+        """(n_columns, n) the :func:`sensor_columns` of the n steps since the last call, one contiguous
+        row per column (NaN where nothing is published), and forget them."""
+        if not self.rows:
+            raise InputError("this SensorHistory keeps no rows (make it with rows=True for a result file)")
+        block = self._buffer[:self._n_rows].T.copy()
+        self._n_rows = 0
+        return block
 
     def npz_arrays(self):
-        import dataclasses
-        import json
-
-        lay = self.model.layout
-        n_i, n_s = len(lay.imu_labels), len(lay.strain_labels)
-        return {
-            "imu_t_s": np.array(self._imu_t, dtype=float),
-            "imu": np.array(self._imu, dtype=float).reshape(-1, n_i, len(IMU_CHANNELS)),
-            "imu_labels": np.array(lay.imu_labels),
-            "imu_channels": np.array(IMU_CHANNELS),
-            "strain_t_s": np.array(self._strain_t, dtype=float),
-            "strain": np.array(self._strain, dtype=float).reshape(-1, n_s),
-            "strain_labels": np.array(lay.strain_labels),
-            "sensor_settings_json": np.array(json.dumps(dataclasses.asdict(self.model.settings), sort_keys=True)),
-        }
+        if not self.keep:
+            raise InputError("this SensorHistory keeps no samples (made with keep=False)")
+        return sensor_arrays(self.model.layout, sensor_settings_json(self.model.settings), self._imu_t, self._imu,
+                             self._strain_t, self._strain)
