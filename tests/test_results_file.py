@@ -14,6 +14,11 @@
    batch complete at the kill; both hold exactly the steps of an in-memory run of the same settings.
 5. Bad input (an unwritable ``--out``, two options naming one file) is one line, exit status 2, and
    creates nothing; the numerics import neither pyarrow nor this adapter.
+6. Sensors (``--sensors`` with ``--out``): the samples read back equal, bit for bit, those of an
+   in-memory SensorHistory of the same seed, in columns named from the sensor layout with their
+   units, null where nothing is published; the plant's columns are those of the run without sensors;
+   the history holds one chunk of rows, not the run; a run the plant stops, a Ctrl-C during a write
+   and SIGINT to the command (item 4) keep the sensors of every step written.
 """
 
 import dataclasses
@@ -23,6 +28,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
@@ -32,14 +38,31 @@ import pytest
 from flexgust_ros import cli
 from flexgust_ros.errors import InputError, OutOfRangeError
 from flexgust_ros.recording.results import (FORMAT, ResultsFileError, ResultsStatus, ResultsWriter, iter_records,
-                                            read_results, result_columns)
-from flexgust_ros.simulation import NPZ_KEYS, LinearPlant, TurbulenceModel, TurbulenceSettings
+                                            iter_results, read_results, result_columns)
+from flexgust_ros.simulation import NPZ_KEYS, LinearPlant, Simulator, TurbulenceModel, TurbulenceSettings
+from flexgust_ros.simulation import interface as simulator_interface
+from flexgust_ros.simulation.interface import GENERIC_CHUNK_STEPS
 from flexgust_ros.simulation.linear import BATCH_CHUNK_STEPS
+from flexgust_ros.simulation.sensors import (SENSOR_NPZ_KEYS, ImuSettings, SensorHistory, SensorModel, SensorSettings,
+                                             StrainSettings, load_sensor_settings, sensor_columns)
 
 CLI = [sys.executable, "-m", "flexgust_ros.cli"]
+SENSORS_FILE = str(Path(__file__).resolve().parents[1] / "config" / "sensors.yaml")
+#: sensors below the step rate and late, so that a row may hold an IMU sample, a strain sample, both or none
+SLOW_SENSORS = SensorSettings(imu=ImuSettings(sample_rate_hz=50.0, latency_steps=3),
+                              strain=StrainSettings(sample_rate_hz=25.0, latency_steps=1))
 #: the arrays of a SimulationRecord that a result file carries (the shape is not written)
 ARRAYS = ("t_s", "loads", "rigid", "attitude_rad", "position_m", "gust_mps", "controls_rad", "vz_mps", "geometry",
           "strip_y_m", "trim_loads", "trim_rigid", "trim_vz_mps", "trim_geometry")
+
+
+def assert_same_sensors(history_arrays, sensors):
+    """The sensor arrays of a result file equal those of an in-memory SensorHistory bit for bit."""
+    assert set(sensors) == set(SENSOR_NPZ_KEYS) == set(history_arrays)
+    for key, x in history_arrays.items():
+        y = sensors[key]
+        assert x.dtype == y.dtype and x.shape == y.shape, key
+        assert x.tobytes() == y.tobytes(), key
 
 
 def assert_same_record(a, b, n=None):
@@ -195,11 +218,17 @@ def test_a_file_cut_anywhere_reads_to_its_last_complete_batch(linear, tmp_path):
     linear.reset()
 
 
-def test_ctrl_c_during_a_batch_is_raised_after_it_is_written(linear, tmp_path):
+@pytest.mark.parametrize("sensors", [False, True], ids=["plant", "sensors"])
+def test_ctrl_c_during_a_batch_is_raised_after_it_is_written(linear, tmp_path, sensors):
     linear.reset()
-    record = linear.run(300, keep=True)
+    history = None
+    if sensors:
+        history = SensorHistory(SensorModel.from_seed(linear.description, SLOW_SENSORS, 5), rows=True)
+        record = Simulator.run(linear, 300, keep=True, on_snapshot=history)
+    else:
+        record = linear.run(300, keep=True)
     path = tmp_path / "sigint.arrows"
-    out = ResultsWriter(path, linear.description, linear.settings())
+    out = ResultsWriter(path, linear.description, linear.settings(), sensors=history)
     real = out._writer.write_batch
 
     def interrupted_write(batch, **kw):
@@ -216,6 +245,11 @@ def test_ctrl_c_during_a_batch_is_raised_after_it_is_written(linear, tmp_path):
     f = read_results(path)
     assert f.status is ResultsStatus.INTERRUPTED and f.steps == 300
     assert_same_record(record, f.record)
+    if sensors:
+        assert_same_sensors(history.npz_arrays(), f.sensors)
+        assert f.sensors["imu"].shape[0] == (300 - 3 + 1) // 2  # every second step after the latency
+    else:
+        assert f.sensors is None
     linear.reset()
 
 
@@ -234,6 +268,15 @@ def test_the_writer_refuses_what_it_cannot_write(linear, tmp_path):
     with pytest.raises(ResultsFileError, match="is closed"):
         out.write(record)
     assert read_results(tmp_path / "y.arrows").steps == 10
+    model = SensorModel.from_seed(linear.description, SensorSettings(), 5)
+    with pytest.raises(InputError, match="SensorHistory made with rows=True"):
+        ResultsWriter(tmp_path / "z.arrows", linear.description, linear.settings(), sensors=SensorHistory(model))
+    # the linear plant's own batch gives no snapshot to the sensors: refused, not written without them
+    history = SensorHistory(model, keep=False, rows=True)
+    with pytest.raises(InputError, match="the sensors saw 0 steps since the last chunk, the record has 10"):
+        with ResultsWriter(tmp_path / "z.arrows", linear.description, linear.settings(), sensors=history) as out:
+            linear.run(10, keep=False, on_chunk=out)
+    assert read_results(tmp_path / "z.arrows").steps == 0
     linear.reset()
 
 
@@ -245,6 +288,102 @@ def test_not_a_result_file_is_a_named_error(tmp_path):
         read_results(p)
     with pytest.raises(ResultsFileError, match="cannot open"):
         read_results(tmp_path / "missing.arrows")
+
+
+# ---------------------------------------------------------------------------------------------
+# 6. Sensors in the result file (the command line's in 4.)
+# ---------------------------------------------------------------------------------------------
+
+def test_sensor_samples_read_back_equal_the_in_memory_history(linear, tmp_path, monkeypatch):
+    """2000 steps in chunks of 300 (the generic batch's chunk made small): the file's samples are
+    those of a SensorHistory that kept the whole run, its plant columns those of the run without
+    sensors, and the streaming history never held more than one chunk of rows."""
+    monkeypatch.setattr(simulator_interface, "GENERIC_CHUNK_STEPS", 300)
+    n, d = 2000, linear.description
+    path = tmp_path / "sensors.arrows"
+    linear.reset()
+    history = SensorHistory(SensorModel.from_seed(d, SLOW_SENSORS, 5), keep=False, rows=True)
+    held = []
+    with ResultsWriter(path, d, linear.settings(), sensors=history) as out:
+        def write(chunk):
+            held.append(history.buffered_steps)
+            out.write(chunk)
+
+        Simulator.run(linear, n, keep=False, on_chunk=write, on_snapshot=history)
+    # memory: one chunk of rows at a time, in a buffer that did not grow with the run, no samples kept
+    assert held == [300] * 6 + [200] and history.buffered_steps == 0
+    assert history.buffer_capacity < n
+    with pytest.raises(InputError, match="keeps no samples"):
+        history.npz_arrays()
+
+    linear.reset()
+    whole = SensorHistory(SensorModel.from_seed(d, SLOW_SENSORS, 5))
+    plain = Simulator.run(linear, n, keep=True)  # the plant alone
+    linear.reset()
+    Simulator.run(linear, n, keep=False, on_snapshot=whole)
+    f = read_results(path)
+    assert f.status is ResultsStatus.COMPLETE and f.steps == n
+    assert_same_sensors(whole.npz_arrays(), f.sensors)
+    assert_same_record(plain, f.record)
+    assert f.sensors["imu"].shape == (n // 2 - 1, 5, 10) and f.sensors["strain"].shape == (n // 4, 4)
+    # chunk by chunk: the samples of each batch are those published in its steps
+    parts = list(iter_results(path))
+    assert [r.n_steps for r, _ in parts] == [300] * 6 + [200]
+    assert np.concatenate([x["imu_t_s"] for _, x in parts]).tobytes() == f.sensors["imu_t_s"].tobytes()
+
+    # plain pyarrow: the columns after the plant's, named from the sensor layout, units, nulls, metadata
+    with pa.OSFile(str(path)) as fh:
+        table = ipc.open_stream(fh).read_all()
+    lay = history.model.layout
+    names = table.schema.names
+    n_plant = len(result_columns(d))
+    assert names[n_plant:] == [c[0] for c in sensor_columns(lay)]
+    assert "imu/center_pod/f_z" in names and "imu/right_tip/q_w" in names and "strain/M2@16r" in names
+    unit = {f.name: f.metadata[b"unit"].decode() for f in table.schema}
+    assert unit["imu/t"] == unit["strain/t"] == "s" and unit["imu/left_tip/f_x"] == "m/s^2"
+    assert unit["imu/left_tip/omega_y"] == "rad/s" and unit["strain/M1@16r"] == "N m"
+    assert not table.schema.field("M2@16r").nullable and table.schema.field("strain/M2@16r").nullable
+    k = np.arange(n)
+    imu_at = (k >= 3) & ((k - 3) % 2 == 0)
+    strain_at = (k >= 1) & ((k - 1) % 4 == 0)
+    for name, at in (("imu/t", imu_at), ("imu/center_pod/f_x", imu_at), ("strain/t", strain_at),
+                     ("strain/M2@9l", strain_at)):
+        col = table.column(name).combine_chunks()
+        assert np.array_equal(col.is_valid().to_numpy(zero_copy_only=False), at), name
+        raw = np.frombuffer(col.buffers()[1], dtype=float, count=n)  # what a reader ignoring validity sees
+        assert np.isnan(raw[~at]).all() and np.isfinite(raw[at]).all(), name
+    t = table.column("imu/t").to_numpy(zero_copy_only=False)
+    assert t[imu_at].tobytes() == ((k[imu_at] - 3) * d.dt_s).tobytes()  # taken three steps before
+    meta = json.loads(table.schema.metadata[b"flexgust.sensors"])
+    assert meta["seed"] == 5 and meta["settings"] == json.loads(json.dumps(dataclasses.asdict(SLOW_SENSORS)))
+    assert meta["settings"]["imu"]["latency_steps"] == 3 and meta["settings"]["strain"]["sample_rate_hz"] == 25.0
+    assert meta["layout"]["imu_steps"] == 2 and meta["layout"]["strain_latency_steps"] == 1
+    assert meta["layout"]["imu_labels"] == list(lay.imu_labels)
+    assert b"imu/<station>/f_x" in table.schema.metadata[b"flexgust.readme"]
+    linear.reset()
+
+
+def test_the_sensors_of_a_run_the_plant_stops_end_with_its_record(paper_operating_point, tmp_path, monkeypatch):
+    """The nonlinear plant in a 1-cos gust of 10 m/s leaves its range: the record ends at the last
+    good snapshot, which the sensors see too, so the file's sensor rows end with its plant rows."""
+    from flexgust_ros.simulation import NonlinearPlant
+
+    monkeypatch.setattr(simulator_interface, "GENERIC_CHUNK_STEPS", 40)
+    sim = NonlinearPlant(paper_operating_point, dt_s=0.02, turbulence=TurbulenceSettings(
+        model=TurbulenceModel.ONE_MINUS_COSINE, amplitude_mps=10.0, start_s=0.1))
+    noiseless = SensorSettings(noise=False, imu=ImuSettings(sample_rate_hz=50.0), strain=StrainSettings(sample_rate_hz=12.5))
+    history = SensorHistory(SensorModel.from_seed(sim.description, noiseless, 1), rows=True)
+    path = tmp_path / "stopped.arrows"
+    with pytest.raises(OutOfRangeError) as info:
+        with ResultsWriter(path, sim.description, sim.settings(), sensors=history) as out:
+            Simulator.run(sim, 500, keep=True, on_chunk=out, on_snapshot=history)
+    kept = info.value.record
+    f = read_results(path)
+    assert f.status is ResultsStatus.STOPPED and 40 < f.steps == kept.n_steps == history.steps < 500
+    assert_same_record(kept, f.record)
+    assert_same_sensors(history.npz_arrays(), f.sensors)
+    # noise off, no latency: the last IMU sample is the exact value of the last good step
+    assert f.sensors["imu_t_s"][-1] == f.record.t_s[-1]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -305,10 +444,21 @@ def _replay(op, f):
     return LinearPlant(op, dt_s=s["dt_s"], turbulence=turb).run(f.steps, keep=True)
 
 
-def _start_long_run(path, batches):
-    """A 10 h `flexgust simulate --out path`, returned with the rows seen once the file holds
-    ``batches`` complete batches of steps."""
-    proc = subprocess.Popen(CLI + ["simulate", "--duration-s", "36000", "--seed", "9", "--out", str(path)],
+def _replay_sensors(op, f):
+    """The in-memory run of result file ``f`` with the sensors of the default sensor file: the
+    generic batch's record and the SensorHistory's arrays."""
+    s = f.settings
+    fields = {k.name for k in dataclasses.fields(TurbulenceSettings)}
+    turb = TurbulenceSettings(**{k: (TurbulenceModel(v) if k == "model" else v) for k, v in s.items() if k in fields})
+    sim = LinearPlant(op, dt_s=s["dt_s"], turbulence=turb)
+    history = SensorHistory(SensorModel.from_seed(sim.description, load_sensor_settings(SENSORS_FILE), f.seed))
+    return Simulator.run(sim, f.steps, keep=True, on_snapshot=history), history.npz_arrays()
+
+
+def _start_long_run(path, batches, extra=(), chunk=BATCH_CHUNK_STEPS):
+    """A 10 h `flexgust simulate --out path` (with the options ``extra``), returned with the rows seen
+    once the file holds ``batches`` complete batches of ``chunk`` steps."""
+    proc = subprocess.Popen(CLI + ["simulate", "--duration-s", "36000", "--seed", "9", "--out", str(path), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:
@@ -322,7 +472,7 @@ def _start_long_run(path, batches):
                             rows += r.read_next_batch().num_rows
                     except (StopIteration, pa.ArrowInvalid, OSError):
                         pass
-                if rows >= batches * BATCH_CHUNK_STEPS:
+                if rows >= batches * chunk:
                     return proc, rows
             except (pa.ArrowInvalid, OSError):
                 pass
@@ -332,18 +482,24 @@ def _start_long_run(path, batches):
 
 
 def test_simulate_interrupted_by_sigint_keeps_every_step_done(tmp_path, cli_operating_point):
+    """With --sensors (the generic batch, chunks of GENERIC_CHUNK_STEPS): the plant's columns and the
+    sensor samples of every chunk done; the SIGKILL test below runs the linear plant's own batch."""
     path = tmp_path / "sigint.arrows"
-    proc, seen = _start_long_run(path, 3)
+    proc, seen = _start_long_run(path, 3, ("--sensors", SENSORS_FILE), chunk=GENERIC_CHUNK_STEPS)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
     lines = stderr.strip().splitlines()
     f = read_results(path)
     assert f.status is ResultsStatus.INTERRUPTED and not f.incomplete_tail
-    assert f.steps >= seen and f.steps % BATCH_CHUNK_STEPS == 0
+    assert f.steps >= seen and f.steps % GENERIC_CHUNK_STEPS == 0
     assert len(lines) == 1 and "interrupted" in lines[0] and str(path) in lines[0], stderr
     assert f"holds the first {f.steps} steps" in lines[0] and f"{f.record.t_s[-1]:.6g} s" in lines[0]
-    assert_same_record(_replay(cli_operating_point, f), f.record)
+    record, sensors = _replay_sensors(cli_operating_point, f)
+    assert_same_record(record, f.record)
+    assert_same_sensors(sensors, f.sensors)
+    assert f.sensors["imu"].shape[0] == f.steps  # the default sensors publish at every step
+    assert f.sensor_metadata["seed"] == 9 == f.seed
 
 
 def test_simulate_killed_leaves_every_complete_batch(tmp_path, cli_operating_point):
@@ -364,6 +520,7 @@ def test_simulate_killed_leaves_every_complete_batch(tmp_path, cli_operating_poi
 
 @pytest.mark.parametrize("args, match", [
     (("--out", "/nonexistent-dir/run.arrows"), "--out '/nonexistent-dir/run.arrows': directory '/nonexistent-dir' does not exist"),
+    (("--sensors", SENSORS_FILE, "--out", "/proc/run.arrows"), "--out '/proc/run.arrows': cannot write in '/proc'"),
     (("--out", "/proc/run.arrows"), "--out '/proc/run.arrows': cannot write in '/proc'"),
     (("--out", "/tmp"), "--out '/tmp' is a directory"),
     (("--out", "{d}/same.x", "--npz", "{d}/same.x"), "--out and --npz name the same file"),
