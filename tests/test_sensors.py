@@ -14,8 +14,8 @@ from flexgust_ros.analysis.turbulence import TurbulenceModel
 from flexgust_ros.errors import ConfigError
 from flexgust_ros.simulation import PlantKind, SimulationSettings, TurbulenceSettings, body_to_flight, build_simulator
 from flexgust_ros.simulation.kinematics import attitude_quaternion
-from flexgust_ros.simulation.sensors import (IMU_CHANNELS, IMU_TRUTH, ImuSettings, SensorModel, SensorSettings,
-                                             StrainSettings, load_sensor_settings, sensor_generators,
+from flexgust_ros.simulation.sensors import (IMU_CHANNELS, IMU_TRUTH, SENSOR_NPZ_KEYS, ImuSettings, SensorModel,
+                                             SensorSettings, StrainSettings, load_sensor_settings, sensor_generators,
                                              sensor_settings_from_dict)
 
 REPO = Path(__file__).resolve().parents[1]
@@ -265,13 +265,20 @@ def test_cli_refuses_a_bad_sensor_file_with_one_line(tmp_path):
     assert list(tmp_path.iterdir()) == [bad]  # nothing half-written
 
 
-def test_cli_writes_the_sensor_samples_to_the_npz(tmp_path):
-    out = tmp_path / "run.npz"
+def test_cli_writes_the_sensor_samples_to_the_npz_and_the_result_file(tmp_path):
+    from flexgust_ros.recording.results import read_results
+
+    out, arrows = tmp_path / "run.npz", tmp_path / "run.arrows"
     p = subprocess.run([sys.executable, "-m", "flexgust_ros.cli", "simulate", "--duration-s", "0.2", "--gust-model",
-                        "none", "--sensors", str(REPO / "config" / "sensors.yaml"), "--npz", str(out)],
-                       capture_output=True, text=True, cwd=tmp_path)
+                        "none", "--sensors", str(REPO / "config" / "sensors.yaml"), "--npz", str(out),
+                        "--out", str(arrows)], capture_output=True, text=True, cwd=tmp_path)
     assert p.returncode == 0, p.stderr
+    f = read_results(arrows)
     with np.load(out) as z:
+        # the streamed samples are those the whole history kept for the .npz, bit for bit
+        assert set(f.sensors) == set(SENSOR_NPZ_KEYS) <= set(z.files)
+        for key in SENSOR_NPZ_KEYS:
+            assert f.sensors[key].tobytes() == z[key].tobytes() and f.sensors[key].shape == z[key].shape, key
         assert z["imu"].shape == (20, 5, len(IMU_CHANNELS)) and z["strain"].shape == (20, 4)
         assert list(z["imu_labels"]) == ["imu/left_pod", "imu/center_pod", "imu/right_pod", "imu/left_tip",
                                          "imu/right_tip"]
