@@ -41,6 +41,7 @@ from flexgust_ros.recording.results import (FORMAT, ResultsFileError, ResultsSta
                                             iter_results, read_results, result_columns)
 from flexgust_ros.simulation import NPZ_KEYS, LinearPlant, Simulator, TurbulenceModel, TurbulenceSettings
 from flexgust_ros.simulation import interface as simulator_interface
+from flexgust_ros.simulation import sensors as sensors_module
 from flexgust_ros.simulation.interface import GENERIC_CHUNK_STEPS
 from flexgust_ros.simulation.linear import BATCH_CHUNK_STEPS
 from flexgust_ros.simulation.sensors import (SENSOR_NPZ_KEYS, ImuSettings, SensorHistory, SensorModel, SensorSettings,
@@ -295,10 +296,13 @@ def test_not_a_result_file_is_a_named_error(tmp_path):
 # ---------------------------------------------------------------------------------------------
 
 def test_sensor_samples_read_back_equal_the_in_memory_history(linear, tmp_path, monkeypatch):
-    """2000 steps in chunks of 300 (the generic batch's chunk made small): the file's samples are
-    those of a SensorHistory that kept the whole run, its plant columns those of the run without
-    sensors, and the streaming history never held more than one chunk of rows."""
+    """2000 steps in chunks of 300 (the generic batch's chunk made small, the sensors' block with it:
+    a chunk is a multiple of the block, as at their defaults): the file's samples are those of a
+    SensorHistory that kept the whole run, its plant columns those of the run without sensors, and
+    the streaming history never held more than one chunk of rows."""
+    assert GENERIC_CHUNK_STEPS % sensors_module.HISTORY_BLOCK_STEPS == 0
     monkeypatch.setattr(simulator_interface, "GENERIC_CHUNK_STEPS", 300)
+    monkeypatch.setattr(sensors_module, "HISTORY_BLOCK_STEPS", 100)
     n, d = 2000, linear.description
     path = tmp_path / "sensors.arrows"
     linear.reset()

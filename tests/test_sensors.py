@@ -14,9 +14,10 @@ from flexgust_ros.analysis.turbulence import TurbulenceModel
 from flexgust_ros.errors import ConfigError
 from flexgust_ros.simulation import PlantKind, SimulationSettings, TurbulenceSettings, body_to_flight, build_simulator
 from flexgust_ros.simulation.kinematics import attitude_quaternion
-from flexgust_ros.simulation.sensors import (IMU_CHANNELS, IMU_TRUTH, SENSOR_NPZ_KEYS, ImuSettings, SensorModel,
-                                             SensorSettings, StrainSettings, load_sensor_settings, sensor_generators,
-                                             sensor_settings_from_dict)
+from flexgust_ros.simulation.sensors import (HISTORY_BLOCK_STEPS, IMU_CHANNELS, IMU_TRUTH, SENSOR_NPZ_KEYS, ImuSettings,
+                                             SensorHistory, SensorModel, SensorSettings, StrainSettings,
+                                             load_sensor_settings, sensor_generators, sensor_settings_from_dict)
+from flexgust_ros.simulation.snapshot import Snapshot
 
 REPO = Path(__file__).resolve().parents[1]
 COL = {name: i for i, name in enumerate(IMU_TRUTH)}
@@ -213,6 +214,75 @@ def test_noise_is_seeded_and_separate_from_the_gust_stream(description):
     n_imu = len(description.imu_stations.names)
     again = [model.update(_stub_snapshot(description, k, n_imu), k) for k in range(30)]
     assert all(np.array_equal(x.imu, y.imu) and np.array_equal(x.strain, y.strain) for x, y in zip(first, again))
+
+
+@pytest.mark.parametrize("imu_hz, imu_latency, strain_hz, strain_latency", [
+    (100.0, 0, 100.0, 0), (50.0, 3, 25.0, 1), (25.0, 37, 100.0, 100), (100.0, 1, 12.5, 9)])
+def test_a_block_of_steps_measures_as_step_by_step(description, imu_hz, imu_latency, strain_hz, strain_latency):
+    """update_block (what SensorHistory uses) over blocks of every size, latencies longer than a block
+    included, publishes what update does step by step, bit for bit, noise and bias on."""
+    settings = SensorSettings(imu=ImuSettings(sample_rate_hz=imu_hz, latency_steps=imu_latency),
+                              strain=StrainSettings(sample_rate_hz=strain_hz, latency_steps=strain_latency))
+    n = 400
+    n_imu = len(description.imu_stations.names)
+    model, steps = _run(description, settings, n, seed=6)
+    block = SensorModel(description, settings, sensor_generators(6))
+    lay = block.layout
+    sizes = np.random.default_rng(0).integers(1, 60, 40)
+    k0, got = 0, {"imu": [], "imu_k": [], "strain": [], "strain_k": []}
+    for size in sizes:
+        size = int(min(size, n - k0))
+        if size == 0:
+            break
+        at_imu, at_strain = block.take_steps(k0, size)
+        snaps = [_stub_snapshot(description, k, n_imu) for k in range(k0, k0 + size)]
+        imu_exact = np.array([snaps[i].imu[list(lay.imu_index), :len(IMU_CHANNELS)] for i in at_imu])
+        strain_exact = np.array([snaps[i].load_values(lay.strain_index) for i in at_strain])
+        imu, ji, strain, js = block.update_block(k0, size, imu_exact, strain_exact)
+        got["imu"] += list(imu)
+        got["strain"] += list(strain)
+        got["imu_k"] += list(ji + imu_latency)
+        got["strain_k"] += list(js + strain_latency)
+        k0 += size
+    assert k0 == n
+    want_imu = [(k, x.imu, x.imu_t_s) for k, x in enumerate(steps) if x.imu is not None]
+    want_strain = [(k, x.strain, x.strain_t_s) for k, x in enumerate(steps) if x.strain is not None]
+    assert got["imu_k"] == [k for k, _, _ in want_imu] and got["strain_k"] == [k for k, _, _ in want_strain]
+    assert np.array(got["imu"]).tobytes() == np.array([v for _, v, _ in want_imu]).tobytes()
+    assert np.array(got["strain"]).tobytes() == np.array([v for _, v, _ in want_strain]).tobytes()
+
+
+@pytest.mark.parametrize("plant", [PlantKind.LINEAR, PlantKind.NONLINEAR], ids=lambda p: p.value)
+def test_the_history_measures_the_node_s_samples(paper_operating_point, plant):
+    """SensorHistory evaluates the exact values of a block of snapshots at once; its samples are
+    those of SensorModel.update step by step (the node's path) to rounding, with the same times."""
+    sim = build_simulator(paper_operating_point, SimulationSettings(plant=plant, turbulence=TurbulenceSettings(
+        model=TurbulenceModel.ONE_MINUS_COSINE, amplitude_mps=1.0, start_s=0.05)))
+    settings = SensorSettings(imu=ImuSettings(sample_rate_hz=50.0, latency_steps=1),
+                              strain=StrainSettings(sample_rate_hz=25.0))
+    history = SensorHistory(SensorModel.from_seed(sim.description, settings, 2))
+    per_step = SensorModel.from_seed(sim.description, settings, 2)
+    imu, imu_t, strain, strain_t = [], [], [], []
+    for k in range(HISTORY_BLOCK_STEPS + 90 if plant is PlantKind.LINEAR else 90):
+        snap = sim.step()
+        history(snap)
+        s = per_step.update(snap, k)
+        if s.imu is not None:
+            imu.append(s.imu)
+            imu_t.append(s.imu_t_s)
+        if s.strain is not None:
+            strain.append(s.strain)
+            strain_t.append(s.strain_t_s)
+    z = history.npz_arrays()
+    assert z["imu_t_s"].tobytes() == np.array(imu_t).tobytes() and z["strain_t_s"].tobytes() == np.array(strain_t).tobytes()
+    imu = np.array(imu)
+    assert z["imu"].shape == imu.shape and np.ptp(imu[:, :, 2]) > 1e-3  # the gust moves the accelerometers
+    np.testing.assert_allclose(z["imu"], imu, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(z["strain"], np.array(strain), rtol=1e-12, atol=1e-9)
+    # the exact values of a block, against the snapshots' own
+    snaps = [sim.step() for _ in range(20)]
+    batch = Snapshot.evaluate_imu(snaps)
+    np.testing.assert_allclose(batch, np.array([s.imu for s in snaps]), rtol=1e-12, atol=1e-12)
 
 
 def test_sensors_do_not_change_the_gust_of_a_seed(paper_operating_point):

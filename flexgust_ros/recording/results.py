@@ -88,7 +88,8 @@ sensor file), ``seed`` (the generators are ``sensor_generators(seed)``, apart fr
 the layout (labels, steps per sample, latencies, per-sample noise variances).
 :func:`read_results` gives the samples back as ``ResultsFile.sensors``, the arrays of
 :data:`~flexgust_ros.simulation.sensors.SENSOR_NPZ_KEYS` (bit for bit those of the run's
-in-memory ``SensorHistory``), :func:`iter_results` chunk by chunk.
+in-memory ``SensorHistory``: the writer's own, or one that kept the whole run, the chunks being
+multiples of its block), :func:`iter_results` chunk by chunk.
 """
 
 from __future__ import annotations

@@ -78,6 +78,15 @@ def attitude_quaternion(roll, pitch, heading):
     return sr * a - cr * b, cr * c + sr * d, cr * d - sr * c, cr * a + sr * b
 
 
+def attitude_quaternions(roll, pitch, heading):
+    """:func:`attitude_quaternion` of arrays: (..., 4) x y z w (the same expressions, numpy's sin and cos)."""
+    cr, sr = np.cos(0.5 * roll), np.sin(0.5 * roll)
+    cp, sp = np.cos(-0.5 * pitch), np.sin(-0.5 * pitch)
+    ch, sh = np.cos(0.5 * heading), np.sin(0.5 * heading)
+    a, b, c, d = cp * ch, sp * sh, sp * ch, cp * sh
+    return np.stack([sr * a - cr * b, cr * c + sr * d, cr * d - sr * c, cr * a + sr * b], axis=-1)
+
+
 def world_points(shape_m, attitude_rad, position_m, trim_attitude_rad):
     """[m] points in the flight frame including the rigid motion.
 

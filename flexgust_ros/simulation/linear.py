@@ -41,7 +41,7 @@ from .gust_system import SIMULATION_CUTOFF_RADPS, build_gust_system, distinct_lo
 from .interface import LOAD_QUANTITIES, RMS_OUTPUTS, PlantKind, check_shape_stride, check_steps
 from .plant import Plant
 from .record import SimulationRecord
-from .sensors import imu_kinematics, imu_stations
+from .sensors import imu_kinematics, imu_kinematics_many, imu_stations
 from .settings import TurbulenceSettings, check_step
 from .snapshot import Snapshot, SnapshotOutputs
 
@@ -65,6 +65,9 @@ class _OutputMaps(SnapshotOutputs):
 
     def imu(self, state, rate, heading_rad):
         return self.imu_rows.values(state, heading_rad)
+
+    def imu_many(self, states, rates, heading_rad):
+        return self.imu_rows.values_many(states, heading_rad)
 
     def all_loads(self, zu):
         """(..., n_loads) load perturbations from states (..., n_z + n_u)."""
@@ -161,15 +164,25 @@ class _ImuRows:
                     rows.append(r)
         return np.array(rows)
 
+    def _states(self, y):
+        """(..., n, 5, 3) V, Omega, V', Omega', g of the rows' values ``y`` (..., n_rows)."""
+        n = self.n
+        lead = y.shape[:-1]
+        states = np.empty(lead + (n, 5, 3))
+        s = y[..., :9 * n].reshape(lead + (n, 3, 3))  # V, Omega, g
+        states[..., 0:2, :] = s[..., 0:2, :]
+        states[..., 4, :] = s[..., 2, :]
+        states[..., 2:4, :] = y[..., 9 * n:].reshape(lead + (n, 2, 3))  # V', Omega'
+        return states
+
     def values(self, zu, heading_rad):
         y = self.trim + self.rows @ zu
-        n = self.n
-        states = np.empty((n, 5, 3))
-        s = y[:9 * n].reshape(n, 3, 3)  # V, Omega, g
-        states[:, 0:2] = s[:, 0:2]
-        states[:, 4] = s[:, 2]
-        states[:, 2:4] = y[9 * n:].reshape(n, 2, 3)  # V', Omega'
-        return imu_kinematics(states, self.offset_m, self.g0, heading_rad, self.trim_yaw_rad)
+        return imu_kinematics(self._states(y), self.offset_m, self.g0, heading_rad, self.trim_yaw_rad)
+
+    def values_many(self, zu, heading_rad):
+        """:meth:`values` of states (m, n_z + n_u): one product for all."""
+        y = self.trim + zu @ self.rows.T
+        return imu_kinematics_many(self._states(y), self.offset_m, self.g0, heading_rad, self.trim_yaw_rad)
 
 
 class LinearPlant(Plant):

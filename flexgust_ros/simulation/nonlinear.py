@@ -45,7 +45,7 @@ from .geometry import geometry_outputs
 from .gust_system import flu_rows, output_layout
 from .interface import RMS_OUTPUTS, PlantKind
 from .plant import Plant
-from .sensors import imu_kinematics
+from .sensors import imu_kinematics, imu_kinematics_many
 from .settings import TurbulenceSettings, check_step
 from .snapshot import Snapshot, SnapshotOutputs
 
@@ -69,12 +69,18 @@ class _StateOutputs(SnapshotOutputs):
         self.start_frame = op.trim.shape.reference_frame
         self.imu_stations = None  # set by the plant from its description
 
+    def _imu_states(self, x, rate):
+        i = self.imu_index
+        return np.stack([x[..., i[0]], x[..., i[1]], rate[..., i[0]], rate[..., i[1]], x[..., i[2]]], axis=-2)
+
     def imu(self, x, rate, heading_rad):
         """Exact IMU values from x_k and the integrator's rate at t_k (that of the step that ended there)."""
         s = self.imu_stations
-        states = np.stack([x[self.imu_index[0]], x[self.imu_index[1]], rate[self.imu_index[0]], rate[self.imu_index[1]],
-                           x[self.imu_index[2]]], axis=-2)
-        return imu_kinematics(states, s.offset_m, self.model.g0, heading_rad, s.trim_yaw_rad)
+        return imu_kinematics(self._imu_states(x, rate), s.offset_m, self.model.g0, heading_rad, s.trim_yaw_rad)
+
+    def imu_many(self, x, rate, heading_rad):
+        s = self.imu_stations
+        return imu_kinematics_many(self._imu_states(x, rate), s.offset_m, self.model.g0, heading_rad, s.trim_yaw_rad)
 
     def rigid(self, x):
         return x[..., self.rigid_cols] @ self.rigid_matrix.T

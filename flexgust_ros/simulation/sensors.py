@@ -45,7 +45,7 @@ import numpy as np
 from ..analysis.outputs import BEAM_TO_FLU
 from ..config import build_from_mapping, read_yaml
 from ..errors import ConfigError, InputError
-from .kinematics import attitude_quaternion
+from .kinematics import attitude_quaternion, attitude_quaternions
 
 #: the wing-tip IMU stations (the pods' come from the aircraft file)
 TIP_STATIONS = ("left_tip", "right_tip")
@@ -249,6 +249,27 @@ def imu_kinematics(states, offset_m, g0, heading_rad, trim_yaw_rad):
     return np.array(out)
 
 
+def _flu(a):
+    """Beam components (..., 3) in FLU: x = b2, y = -b1, z = b3."""
+    return np.stack([a[..., 1], -a[..., 0], a[..., 2]], axis=-1)
+
+
+def imu_kinematics_many(states, offset_m, g0, heading_rad, trim_yaw_rad):
+    """:func:`imu_kinematics` of m steps at once: ``states`` (m, n, 5, 3), ``heading_rad`` (m,);
+    returns (m, n, 16).  The same expressions on arrays (equal up to rounding: numpy's asin, atan2,
+    sin and cos against the math module's)."""
+    s = np.asarray(states, dtype=float)
+    V, W, Vd, Wd, g = (_flu(s[..., i, :]) for i in range(5))
+    r = _flu(np.asarray(offset_m, dtype=float))
+    p = V + np.cross(W, r)  # v = V + Omega x r
+    f = Vd + np.cross(Wd, r) + np.cross(W, p) - g0 * g  # f = V' + Omega' x r + Omega x v - g0 g
+    norm = np.sqrt(g[..., 0] * g[..., 0] + g[..., 1] * g[..., 1] + g[..., 2] * g[..., 2])
+    pitch = np.arcsin(np.clip(-g[..., 0] / norm, -1.0, 1.0))
+    heading = np.asarray(heading_rad, dtype=float)[:, None] + np.asarray(trim_yaw_rad)[None, :]
+    q = attitude_quaternions(np.arctan2(-g[..., 1], -g[..., 2]), pitch, heading)
+    return np.concatenate([f, W, q, p, g], axis=-1)
+
+
 # ---------------------------------------------------------------------------------------- measurement
 def sensor_generators(seed):
     """(imu, strain) generators of a run's seed, independent of its gust stream (``default_rng(seed)``)
@@ -424,6 +445,51 @@ class SensorModel:
             return ch.ring[j % ch.ring.shape[0]].copy(), j
         return None, None
 
+    def _measure_block(self, ch, rng, exact, k0, n):
+        """:meth:`_measure` of steps k0 .. k0 + n - 1 at once: ``exact`` (m, ...) the exact values at
+        the block's sample steps, in order.  The same draws (one array of them is the same stream as
+        m draws of one sample each), the same bias recursion (a cumulative sum starting from the bias
+        is the same sequence of additions) and the same delay line, so the values equal those of
+        :meth:`update` step by step bit for bit.  Returns (published values (p, ...), the steps they
+        were taken (p,)), those published at k0 .. k0 + n - 1."""
+        N, L, R = ch.n_per_sample, ch.latency, ch.ring.shape[0]
+        takes = np.arange(-(-k0 // N) * N, k0 + n, N)
+        meas = np.array(exact, dtype=float).reshape((takes.size,) + ch.ring.shape[1:])
+        if self.settings.noise and takes.size:
+            z = rng.standard_normal((takes.size, 2) + ch.bias.shape)
+            bias = np.cumsum(np.concatenate([ch.bias[None], ch.bias_std * z[:, 1]]), axis=0)
+            meas[..., ch.noisy] += bias[:-1] + ch.white_std * z[:, 0]
+            ch.bias = bias[-1].copy()
+        j0 = max(0, k0 - L)
+        taken = np.arange(-(-j0 // N) * N, k0 + n - L, N)
+        out = np.empty((taken.size,) + ch.ring.shape[1:])
+        old = taken < k0  # taken in an earlier block: still in the delay line (R > latency)
+        out[old] = ch.ring[taken[old] % R]
+        if takes.size:
+            out[~old] = meas[(taken[~old] - takes[0]) // N]
+            last = takes > k0 + n - 1 - R  # what later steps can still publish: distinct slots
+            ch.ring[takes[last] % R] = meas[last]
+        return out, taken
+
+    def update_block(self, k0, n, imu_exact, strain_exact):
+        """The samples published at steps k0 .. k0 + n - 1 (those of :meth:`update` step by step, bit
+        for bit, given the same exact values), from the exact values at the block's sample steps:
+        ``imu_exact`` (m_imu, n_imu, 10) of the stations of :attr:`layout` and ``strain_exact``
+        (m_strain, n_strain) at the steps :meth:`wants` names.
+
+        Returns
+        -------
+        (imu (p, n_imu, 10), imu_taken (p,), strain (q, n_strain), strain_taken (q,))
+            The published samples and the steps each was taken (published ``latency_steps`` later).
+        """
+        imu, ji = self._measure_block(self._imu, self._rng_imu, imu_exact, k0, n)
+        strain, js = self._measure_block(self._strain, self._rng_strain, strain_exact, k0, n)
+        return imu, ji, strain, js
+
+    def take_steps(self, k0, n):
+        """(imu, strain): positions in 0 .. n - 1 of the steps of k0 .. k0 + n - 1 that take a sample."""
+        return tuple(np.arange((-k0) % ch.n_per_sample, n, ch.n_per_sample) for ch in (self._imu, self._strain))
+
     def wants(self, k):
         """(imu, strain): whether step k takes a sample of that kind (so its exact values are needed)."""
         return k % self._imu.n_per_sample == 0, k % self._strain.n_per_sample == 0
@@ -497,10 +563,25 @@ def sensor_arrays(layout: SensorLayout, settings_json, imu_t_s, imu, strain_t_s,
     }
 
 
+#: snapshots a :class:`SensorHistory` evaluates at once (their exact values in one product), in blocks
+#: of the run's steps k // HISTORY_BLOCK_STEPS; a divisor of the generic batch's chunk (GENERIC_CHUNK_STEPS)
+HISTORY_BLOCK_STEPS = 512
+
+
 class SensorHistory:
     """The samples a :class:`SensorModel` publishes over a run, kept for a file.
 
-    Call with each snapshot of the run in order (``Simulator.run(..., on_snapshot=history)``).
+    Call with each snapshot of the run in order (``Simulator.run(..., on_snapshot=history)``).  It
+    holds up to :data:`HISTORY_BLOCK_STEPS` snapshots and evaluates their exact values at once
+    (:meth:`~.snapshot.Snapshot.evaluate_imu`, one product for the linear plant instead of one per
+    step: most of the sensors' cost) before :meth:`SensorModel.update_block` measures them.  The
+    samples equal those of :meth:`SensorModel.update` step by step (the node's path) up to the
+    rounding of the exact values (a matrix product against matrix-vector products); the noise,
+    bias, hold and latency are the same bit for bit.  The blocks are the steps k with the same
+    k // :data:`HISTORY_BLOCK_STEPS`, cut short only where :meth:`take_columns` asks for the rows
+    (a chunk's end) and at the end: two histories of one run whose chunks are multiples of the block
+    (those of the generic batch are) give the same samples bit for bit (the rounding of a product
+    can depend on how many rows it has).
 
     Parameters
     ----------
@@ -522,20 +603,22 @@ class SensorHistory:
         #: where each group's values go in a row: sample time, then the values
         self._imu_cols = (0, slice(1, 1 + n_i))
         self._strain_cols = (1 + n_i, slice(2 + n_i, len(self.columns)))
+        self._imu_sel = np.asarray(lay.imu_index, dtype=int)
         self._imu, self._imu_t, self._strain, self._strain_t = [], [], [], []
+        self._pending = []
         self._buffer = np.empty((1024 if self.rows else 0, len(self.columns)))
         self._n_rows = 0
-        self._k = 0
+        self._k = 0  # snapshots measured (those pending not yet)
 
     @property
     def steps(self):
         """Snapshots seen so far."""
-        return self._k
+        return self._k + len(self._pending)
 
     @property
     def buffered_steps(self):
-        """Rows held for the next :meth:`take_columns`."""
-        return self._n_rows
+        """Steps held for the next :meth:`take_columns` (as rows, or snapshots not yet measured)."""
+        return self._n_rows + len(self._pending)
 
     @property
     def buffer_capacity(self):
@@ -543,33 +626,52 @@ class SensorHistory:
         return self._buffer.shape[0]
 
     def __call__(self, snapshot):
-        s = self.model.update(snapshot, self._k)
-        self._k += 1
+        self._pending.append(snapshot)
+        if (self._k + len(self._pending)) % HISTORY_BLOCK_STEPS == 0:
+            self._measure()
+
+    def _measure(self):
+        """Measure the pending snapshots: exact values at once, then the block's samples."""
+        snaps, self._pending = self._pending, []
+        if not snaps:
+            return
+        from .snapshot import Snapshot
+
+        model, lay, k0, n = self.model, self.model.layout, self._k, len(snaps)
+        at_imu, at_strain = model.take_steps(k0, n)
+        imu_exact = Snapshot.evaluate_imu([snaps[i] for i in at_imu])
+        imu_exact = imu_exact[:, self._imu_sel, :len(IMU_CHANNELS)] if at_imu.size else np.empty(0)
+        strain_exact = (Snapshot.evaluate_many([snaps[i] for i in at_strain], load_index=lay.strain_index)["load_values"]
+                        if at_strain.size else np.empty(0))
+        imu, ji, strain, js = model.update_block(k0, n, imu_exact, strain_exact)
+        self._k += n
+        dt = model.description.dt_s
         if self.keep:
-            if s.imu is not None:
-                self._imu.append(s.imu)
-                self._imu_t.append(s.imu_t_s)
-            if s.strain is not None:
-                self._strain.append(s.strain)
-                self._strain_t.append(s.strain_t_s)
+            self._imu.append(imu)
+            self._imu_t.append(ji * dt)
+            self._strain.append(strain)
+            self._strain_t.append(js * dt)
         if self.rows:
-            if self._n_rows == self._buffer.shape[0]:
-                grown = np.empty((2 * self._buffer.shape[0], self._buffer.shape[1]))
+            need = self._n_rows + n
+            if need > self._buffer.shape[0]:
+                grown = np.empty((max(need, 2 * self._buffer.shape[0]), self._buffer.shape[1]))
                 grown[:self._n_rows] = self._buffer[:self._n_rows]
                 self._buffer = grown
-            row = self._buffer[self._n_rows]
-            self._n_rows += 1
-            row.fill(np.nan)
-            for value, t, (ti, sl) in ((s.imu, s.imu_t_s, self._imu_cols), (s.strain, s.strain_t_s, self._strain_cols)):
-                if value is not None:
-                    row[ti] = t
-                    row[sl] = value.ravel()
+            block = self._buffer[self._n_rows:need]
+            block.fill(np.nan)
+            for value, taken, latency, (ti, sl) in ((imu, ji, lay.imu_latency_steps, self._imu_cols),
+                                                    (strain, js, lay.strain_latency_steps, self._strain_cols)):
+                at = taken + latency - k0  # the rows of the steps they are published at
+                block[at, ti] = taken * dt
+                block[at, sl] = value.reshape(len(at), -1)
+            self._n_rows = need
 
     def take_columns(self):
         """(n_columns, n) the :func:`sensor_columns` of the n steps since the last call, one contiguous
         row per column (NaN where nothing is published), and forget them."""
         if not self.rows:
             raise InputError("this SensorHistory keeps no rows (make it with rows=True for a result file)")
+        self._measure()
         block = self._buffer[:self._n_rows].T.copy()
         self._n_rows = 0
         return block
@@ -577,5 +679,13 @@ class SensorHistory:
     def npz_arrays(self):
         if not self.keep:
             raise InputError("this SensorHistory keeps no samples (made with keep=False)")
-        return sensor_arrays(self.model.layout, sensor_settings_json(self.model.settings), self._imu_t, self._imu,
-                             self._strain_t, self._strain)
+        self._measure()
+        lay = self.model.layout
+
+        def cat(parts, shape):
+            return np.concatenate(parts) if parts else np.empty(shape)
+
+        n_i, n_s = len(lay.imu_labels), len(lay.strain_labels)
+        return sensor_arrays(lay, sensor_settings_json(self.model.settings), cat(self._imu_t, 0),
+                             cat(self._imu, (0, n_i, len(IMU_CHANNELS))), cat(self._strain_t, 0),
+                             cat(self._strain, (0, n_s)))

@@ -52,6 +52,12 @@ class SnapshotOutputs(abc.ABC):
         (:func:`.sensors.imu_kinematics`); ``rate`` is what the plant stored of the state's rate."""
         raise InputError(f"{type(self).__name__} gives no IMU values")
 
+    def imu_many(self, states, rates, heading_rad):
+        """(n, n_stations, 16) :meth:`imu` of many snapshots (``states`` (n, ...), ``rates`` (n, ...) or
+        None, ``heading_rad`` (n,)); plants override this with one product; this default loops."""
+        return np.array([self.imu(s, None if rates is None else rates[i], h)
+                         for i, (s, h) in enumerate(zip(states, heading_rad))])
+
     def many(self, states, *, load_index=(), vz_index=(), loads=None, shape=None, geometry=False):
         """Outputs of many snapshots at once; ``loads``/``shape`` are lists of positions in
         ``states`` (or None), ``geometry`` whether to evaluate it for all.  Plants override this with
@@ -225,6 +231,18 @@ class Snapshot:
         return outputs.many(np.array([s._state for s in snaps]), load_index=tuple(load_index),
                             vz_index=tuple(vz_index), loads=pick.get("loads"), shape=pick.get("shape"),
                             geometry=bool(geometry))
+
+    @staticmethod
+    def evaluate_imu(snapshots):
+        """(n, n_stations, 16) exact IMU values (:attr:`imu`) of many snapshots of one simulation at
+        once (one product for the linear plant); equal to the per-snapshot :attr:`imu` up to rounding."""
+        snaps = list(snapshots)
+        outputs = snaps[0]._outputs if snaps else None
+        if not snaps or any(s._imu is not None or s._state is None or s._outputs is not outputs for s in snaps):
+            return np.array([s.imu for s in snaps])
+        rates = None if snaps[0]._rate is None else np.array([s._rate for s in snaps])
+        return outputs.imu_many(np.array([s._state for s in snaps]), rates,
+                                np.array([s.attitude_rad[2] for s in snaps]))
 
     def __repr__(self):
         return (f"Snapshot(t_s={self.t_s!r}, rigid={self.rigid!r}, attitude_rad={self.attitude_rad!r}, "
