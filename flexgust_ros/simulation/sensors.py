@@ -23,6 +23,12 @@ accelerometer reads the specific force
 the station, x forward along the local chord (b2), y left (-b1), z up (b3), the rotation
 :data:`~flexgust_ros.analysis.outputs.BEAM_TO_FLU` that the body frame of the reference node uses too.
 
+Result files (``flexgust simulate --sensors --out``, :class:`~flexgust_ros.recording.results.ResultsWriter`
+with ``sensors=``): a :class:`SensorHistory` made with ``rows=True`` also keeps one row per step of
+:func:`sensor_columns` (what is published at that step, NaN where nothing is), only for the steps since
+its last :meth:`SensorHistory.take_columns`, so that the writer appends them to the chunk's record batch
+and the memory stays one chunk whatever the run length.
+
 Noise model (per channel, the convention of IMU calibration tools such as Kalibr): a white noise
 density sigma_w [unit/sqrt(Hz)] gives a sample standard deviation sigma_w sqrt(f_s) at the sample
 rate f_s (two-sided PSD sigma_w^2, one-sided 2 sigma_w^2); a bias random walk density sigma_b
@@ -38,8 +44,8 @@ import numpy as np
 
 from ..analysis.outputs import BEAM_TO_FLU
 from ..config import build_from_mapping, read_yaml
-from ..errors import ConfigError
-from .kinematics import attitude_quaternion
+from ..errors import ConfigError, InputError
+from .kinematics import attitude_quaternion, attitude_quaternions
 
 #: the wing-tip IMU stations (the pods' come from the aircraft file)
 TIP_STATIONS = ("left_tip", "right_tip")
@@ -52,6 +58,13 @@ IMU_CHANNELS = ("f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z", "q_x", "q_
 #: the exact values of a snapshot's ``imu``: the channels, then the truth a filter is scored against: the
 #: station's velocity [m/s] and the gravity direction [-], both in its FLU frame
 IMU_TRUTH = IMU_CHANNELS + ("v_x", "v_y", "v_z", "g_x", "g_y", "g_z")
+#: SI unit of each of :data:`IMU_CHANNELS`
+IMU_CHANNEL_UNITS = ("m/s^2",) * 3 + ("rad/s",) * 3 + ("-",) * 4
+#: prefix of a strain gauge's result-file column (its load label follows, ``strain/M2@16r``; the bare load
+#: label is the plant's exact load)
+STRAIN_PREFIX = "strain/"
+#: last part of the result-file column of a group's sample time (``imu/t``, ``strain/t``)
+SAMPLE_TIME = "t"
 #: spawn key of the sensors' seed sequence (the gust stream uses the seed itself: the two never overlap)
 SENSOR_SPAWN_KEY = 0x5E5
 
@@ -236,6 +249,27 @@ def imu_kinematics(states, offset_m, g0, heading_rad, trim_yaw_rad):
     return np.array(out)
 
 
+def _flu(a):
+    """Beam components (..., 3) in FLU: x = b2, y = -b1, z = b3."""
+    return np.stack([a[..., 1], -a[..., 0], a[..., 2]], axis=-1)
+
+
+def imu_kinematics_many(states, offset_m, g0, heading_rad, trim_yaw_rad):
+    """:func:`imu_kinematics` of m steps at once: ``states`` (m, n, 5, 3), ``heading_rad`` (m,);
+    returns (m, n, 16).  The same expressions on arrays (equal up to rounding: numpy's asin, atan2,
+    sin and cos against the math module's)."""
+    s = np.asarray(states, dtype=float)
+    V, W, Vd, Wd, g = (_flu(s[..., i, :]) for i in range(5))
+    r = _flu(np.asarray(offset_m, dtype=float))
+    p = V + np.cross(W, r)  # v = V + Omega x r
+    f = Vd + np.cross(Wd, r) + np.cross(W, p) - g0 * g  # f = V' + Omega' x r + Omega x v - g0 g
+    norm = np.sqrt(g[..., 0] * g[..., 0] + g[..., 1] * g[..., 1] + g[..., 2] * g[..., 2])
+    pitch = np.arcsin(np.clip(-g[..., 0] / norm, -1.0, 1.0))
+    heading = np.asarray(heading_rad, dtype=float)[:, None] + np.asarray(trim_yaw_rad)[None, :]
+    q = attitude_quaternions(np.arctan2(-g[..., 1], -g[..., 2]), pitch, heading)
+    return np.concatenate([f, W, q, p, g], axis=-1)
+
+
 # ---------------------------------------------------------------------------------------- measurement
 def sensor_generators(seed):
     """(imu, strain) generators of a run's seed, independent of its gust stream (``default_rng(seed)``)
@@ -353,9 +387,12 @@ class SensorModel:
     generators : (numpy.random.Generator, numpy.random.Generator)
         For the IMUs and the strain gauges (:func:`sensor_generators` of the run's seed); :meth:`reset`
         takes a new pair.
+    seed : int, optional
+        The seed ``generators`` are :func:`sensor_generators` of, for the record (a result file's
+        metadata); :meth:`from_seed` makes both.
     """
 
-    def __init__(self, description, settings: SensorSettings, generators):
+    def __init__(self, description, settings: SensorSettings, generators, *, seed=None):
         self.description = description
         self.settings = settings
         self.layout = lay = sensor_layout(description, settings)
@@ -379,10 +416,16 @@ class SensorModel:
             np.full(n_s, on * strain.moment_bias_random_walk_n_m_per_sqrt_s / math.sqrt(fs_s)),
             slice(None), np.zeros((buf, n_s)))
         self._imu_sel = np.asarray(lay.imu_index, dtype=int)
-        self.reset(generators)
+        self.reset(generators, seed=seed)
 
-    def reset(self, generators):
-        """Back to t = 0: empty delay lines, zero biases, the new generators."""
+    @classmethod
+    def from_seed(cls, description, settings: SensorSettings, seed):
+        """The model of a run's ``seed``: generators :func:`sensor_generators` (seed), the seed recorded."""
+        return cls(description, settings, sensor_generators(seed), seed=int(seed))
+
+    def reset(self, generators, *, seed=None):
+        """Back to t = 0: empty delay lines, zero biases, the new generators (of ``seed``, if known)."""
+        self.seed = None if seed is None else int(seed)
         self._rng_imu, self._rng_strain = generators
         self._imu.reset()
         self._strain.reset()
@@ -401,6 +444,51 @@ class SensorModel:
         if j >= 0 and j % ch.n_per_sample == 0:
             return ch.ring[j % ch.ring.shape[0]].copy(), j
         return None, None
+
+    def _measure_block(self, ch, rng, exact, k0, n):
+        """:meth:`_measure` of steps k0 .. k0 + n - 1 at once: ``exact`` (m, ...) the exact values at
+        the block's sample steps, in order.  The same draws (one array of them is the same stream as
+        m draws of one sample each), the same bias recursion (a cumulative sum starting from the bias
+        is the same sequence of additions) and the same delay line, so the values equal those of
+        :meth:`update` step by step bit for bit.  Returns (published values (p, ...), the steps they
+        were taken (p,)), those published at k0 .. k0 + n - 1."""
+        N, L, R = ch.n_per_sample, ch.latency, ch.ring.shape[0]
+        takes = np.arange(-(-k0 // N) * N, k0 + n, N)
+        meas = np.array(exact, dtype=float).reshape((takes.size,) + ch.ring.shape[1:])
+        if self.settings.noise and takes.size:
+            z = rng.standard_normal((takes.size, 2) + ch.bias.shape)
+            bias = np.cumsum(np.concatenate([ch.bias[None], ch.bias_std * z[:, 1]]), axis=0)
+            meas[..., ch.noisy] += bias[:-1] + ch.white_std * z[:, 0]
+            ch.bias = bias[-1].copy()
+        j0 = max(0, k0 - L)
+        taken = np.arange(-(-j0 // N) * N, k0 + n - L, N)
+        out = np.empty((taken.size,) + ch.ring.shape[1:])
+        old = taken < k0  # taken in an earlier block: still in the delay line (R > latency)
+        out[old] = ch.ring[taken[old] % R]
+        if takes.size:
+            out[~old] = meas[(taken[~old] - takes[0]) // N]
+            last = takes > k0 + n - 1 - R  # what later steps can still publish: distinct slots
+            ch.ring[takes[last] % R] = meas[last]
+        return out, taken
+
+    def update_block(self, k0, n, imu_exact, strain_exact):
+        """The samples published at steps k0 .. k0 + n - 1 (those of :meth:`update` step by step, bit
+        for bit, given the same exact values), from the exact values at the block's sample steps:
+        ``imu_exact`` (m_imu, n_imu, 10) of the stations of :attr:`layout` and ``strain_exact``
+        (m_strain, n_strain) at the steps :meth:`wants` names.
+
+        Returns
+        -------
+        (imu (p, n_imu, 10), imu_taken (p,), strain (q, n_strain), strain_taken (q,))
+            The published samples and the steps each was taken (published ``latency_steps`` later).
+        """
+        imu, ji = self._measure_block(self._imu, self._rng_imu, imu_exact, k0, n)
+        strain, js = self._measure_block(self._strain, self._rng_strain, strain_exact, k0, n)
+        return imu, ji, strain, js
+
+    def take_steps(self, k0, n):
+        """(imu, strain): positions in 0 .. n - 1 of the steps of k0 .. k0 + n - 1 that take a sample."""
+        return tuple(np.arange((-k0) % ch.n_per_sample, n, ch.n_per_sample) for ch in (self._imu, self._strain))
 
     def wants(self, k):
         """(imu, strain): whether step k takes a sample of that kind (so its exact values are needed)."""
@@ -434,40 +522,170 @@ SENSOR_NPZ_KEYS = {
 }
 
 
+def sensor_columns(layout: SensorLayout):
+    """The result-file columns of a :class:`SensorLayout`, in file order: (name, SI unit, group) each.
+
+    Group ``imu``: ``imu/t`` [s], the time the IMU sample published at the row's step was taken
+    (t - latency), then ``imu/<station>/<channel>`` for every station and :data:`IMU_CHANNELS`;
+    group ``strain``: ``strain/t`` [s], then ``strain/<load label>`` [N m] per bridge.  The names
+    are the layout's labels (those of the topics and of :data:`SENSOR_NPZ_KEYS`).
+    """
+    cols = [(IMU_PREFIX + SAMPLE_TIME, "s", "imu")]
+    cols += [(f"{label}/{ch}", unit, "imu") for label in layout.imu_labels
+             for ch, unit in zip(IMU_CHANNELS, IMU_CHANNEL_UNITS)]
+    cols.append((STRAIN_PREFIX + SAMPLE_TIME, "s", "strain"))
+    cols += [(STRAIN_PREFIX + label, "N m", "strain") for label in layout.strain_labels]
+    return tuple(cols)
+
+
+def sensor_settings_json(settings: SensorSettings):
+    """The sensors block as JSON (SI units in the key names): ``sensor_settings_json`` of the ``.npz``
+    and the ``settings`` of a result file's ``flexgust.sensors``."""
+    import dataclasses
+    import json
+
+    return json.dumps(dataclasses.asdict(settings), sort_keys=True)
+
+
+def sensor_arrays(layout: SensorLayout, settings_json, imu_t_s, imu, strain_t_s, strain):
+    """The :data:`SENSOR_NPZ_KEYS` arrays of a run's published samples (one definition for the
+    ``.npz`` of :class:`SensorHistory` and the reader of result files)."""
+    n_i, n_s = len(layout.imu_labels), len(layout.strain_labels)
+    return {
+        "imu_t_s": np.array(imu_t_s, dtype=float).reshape(-1),
+        "imu": np.array(imu, dtype=float).reshape(-1, n_i, len(IMU_CHANNELS)),
+        "imu_labels": np.array(layout.imu_labels),
+        "imu_channels": np.array(IMU_CHANNELS),
+        "strain_t_s": np.array(strain_t_s, dtype=float).reshape(-1),
+        "strain": np.array(strain, dtype=float).reshape(-1, n_s),
+        "strain_labels": np.array(layout.strain_labels),
+        "sensor_settings_json": np.array(settings_json),
+    }
+
+
+#: snapshots a :class:`SensorHistory` evaluates at once (their exact values in one product), in blocks
+#: of the run's steps k // HISTORY_BLOCK_STEPS; a divisor of the generic batch's chunk (GENERIC_CHUNK_STEPS)
+HISTORY_BLOCK_STEPS = 512
+
+
 class SensorHistory:
     """The samples a :class:`SensorModel` publishes over a run, kept for a file.
 
-    Call with each snapshot of the run in order (``Simulator.run(..., on_snapshot=history)``).
+    Call with each snapshot of the run in order (``Simulator.run(..., on_snapshot=history)``).  It
+    holds up to :data:`HISTORY_BLOCK_STEPS` snapshots and evaluates their exact values at once
+    (:meth:`~.snapshot.Snapshot.evaluate_imu`, one product for the linear plant instead of one per
+    step: most of the sensors' cost) before :meth:`SensorModel.update_block` measures them.  The
+    samples equal those of :meth:`SensorModel.update` step by step (the node's path) up to the
+    rounding of the exact values (a matrix product against matrix-vector products); the noise,
+    bias, hold and latency are the same bit for bit.  The blocks are the steps k with the same
+    k // :data:`HISTORY_BLOCK_STEPS`, cut short only where :meth:`take_columns` asks for the rows
+    (a chunk's end) and at the end: two histories of one run whose chunks are multiples of the block
+    (those of the generic batch are) give the same samples bit for bit (the rounding of a product
+    can depend on how many rows it has).
+
+    Parameters
+    ----------
+    model : SensorModel
+    keep : bool
+        Keep every sample for :meth:`npz_arrays` (memory grows with the run).
+    rows : bool
+        Keep one row per step of :func:`sensor_columns` for the steps since the last
+        :meth:`take_columns` (a result file's writer takes them with each chunk: memory one chunk).
     """
 
-    def __init__(self, model: SensorModel):
+    def __init__(self, model: SensorModel, *, keep=True, rows=False):
         self.model = model
+        self.keep = bool(keep)
+        self.rows = bool(rows)
+        self.columns = sensor_columns(model.layout)
+        lay = model.layout
+        n_i = len(lay.imu_labels) * len(IMU_CHANNELS)
+        #: where each group's values go in a row: sample time, then the values
+        self._imu_cols = (0, slice(1, 1 + n_i))
+        self._strain_cols = (1 + n_i, slice(2 + n_i, len(self.columns)))
+        self._imu_sel = np.asarray(lay.imu_index, dtype=int)
         self._imu, self._imu_t, self._strain, self._strain_t = [], [], [], []
-        self._k = 0
+        self._pending = []
+        self._buffer = np.empty((1024 if self.rows else 0, len(self.columns)))
+        self._n_rows = 0
+        self._k = 0  # snapshots measured (those pending not yet)
+
+    @property
+    def steps(self):
+        """Snapshots seen so far."""
+        return self._k + len(self._pending)
+
+    @property
+    def buffered_steps(self):
+        """Steps held for the next :meth:`take_columns` (as rows, or snapshots not yet measured)."""
+        return self._n_rows + len(self._pending)
+
+    @property
+    def buffer_capacity(self):
+        """Rows the row buffer can hold before it grows (it doubles when a chunk needs more)."""
+        return self._buffer.shape[0]
 
     def __call__(self, snapshot):
-        s = self.model.update(snapshot, self._k)
-        self._k += 1
-        if s.imu is not None:
-            self._imu.append(s.imu)
-            self._imu_t.append(s.imu_t_s)
-        if s.strain is not None:
-            self._strain.append(s.strain)
-            self._strain_t.append(s.strain_t_s)
+        self._pending.append(snapshot)
+        if (self._k + len(self._pending)) % HISTORY_BLOCK_STEPS == 0:
+            self._measure()
+
+    def _measure(self):
+        """Measure the pending snapshots: exact values at once, then the block's samples."""
+        snaps, self._pending = self._pending, []
+        if not snaps:
+            return
+        from .snapshot import Snapshot
+
+        model, lay, k0, n = self.model, self.model.layout, self._k, len(snaps)
+        at_imu, at_strain = model.take_steps(k0, n)
+        imu_exact = Snapshot.evaluate_imu([snaps[i] for i in at_imu])
+        imu_exact = imu_exact[:, self._imu_sel, :len(IMU_CHANNELS)] if at_imu.size else np.empty(0)
+        strain_exact = (Snapshot.evaluate_many([snaps[i] for i in at_strain], load_index=lay.strain_index)["load_values"]
+                        if at_strain.size else np.empty(0))
+        imu, ji, strain, js = model.update_block(k0, n, imu_exact, strain_exact)
+        self._k += n
+        dt = model.description.dt_s
+        if self.keep:
+            self._imu.append(imu)
+            self._imu_t.append(ji * dt)
+            self._strain.append(strain)
+            self._strain_t.append(js * dt)
+        if self.rows:
+            need = self._n_rows + n
+            if need > self._buffer.shape[0]:
+                grown = np.empty((max(need, 2 * self._buffer.shape[0]), self._buffer.shape[1]))
+                grown[:self._n_rows] = self._buffer[:self._n_rows]
+                self._buffer = grown
+            block = self._buffer[self._n_rows:need]
+            block.fill(np.nan)
+            for value, taken, latency, (ti, sl) in ((imu, ji, lay.imu_latency_steps, self._imu_cols),
+                                                    (strain, js, lay.strain_latency_steps, self._strain_cols)):
+                at = taken + latency - k0  # the rows of the steps they are published at
+                block[at, ti] = taken * dt
+                block[at, sl] = value.reshape(len(at), -1)
+            self._n_rows = need
+
+    def take_columns(self):
+        """(n_columns, n) the :func:`sensor_columns` of the n steps since the last call, one contiguous
+        row per column (NaN where nothing is published), and forget them."""
+        if not self.rows:
+            raise InputError("this SensorHistory keeps no rows (make it with rows=True for a result file)")
+        self._measure()
+        block = self._buffer[:self._n_rows].T.copy()
+        self._n_rows = 0
+        return block
 
     def npz_arrays(self):
-        import dataclasses
-        import json
-
+        if not self.keep:
+            raise InputError("this SensorHistory keeps no samples (made with keep=False)")
+        self._measure()
         lay = self.model.layout
+
+        def cat(parts, shape):
+            return np.concatenate(parts) if parts else np.empty(shape)
+
         n_i, n_s = len(lay.imu_labels), len(lay.strain_labels)
-        return {
-            "imu_t_s": np.array(self._imu_t, dtype=float),
-            "imu": np.array(self._imu, dtype=float).reshape(-1, n_i, len(IMU_CHANNELS)),
-            "imu_labels": np.array(lay.imu_labels),
-            "imu_channels": np.array(IMU_CHANNELS),
-            "strain_t_s": np.array(self._strain_t, dtype=float),
-            "strain": np.array(self._strain, dtype=float).reshape(-1, n_s),
-            "strain_labels": np.array(lay.strain_labels),
-            "sensor_settings_json": np.array(json.dumps(dataclasses.asdict(self.model.settings), sort_keys=True)),
-        }
+        return sensor_arrays(lay, sensor_settings_json(self.model.settings), cat(self._imu_t, 0),
+                             cat(self._imu, (0, n_i, len(IMU_CHANNELS))), cat(self._strain_t, 0),
+                             cat(self._strain, (0, n_s)))
