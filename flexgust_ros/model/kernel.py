@@ -349,7 +349,57 @@ def strip_loads(z, lift_per_state, strip_load):
         strip_load[e] = s
 
 
+def chain_frames(R, p, Cl, start_node, start_frame, C_node, r):
+    """Node frames ``C_node`` (n_nodes, 3, 3) and positions ``r`` (n_nodes, 3) of one state, chained
+    element by element from ``start_node`` (frame ``start_frame``, position 0) with each element's
+    rotation ``R`` (n_elements, 3, 3) and offset ``p`` (n_elements, 3) (:func:`.shape.element_steps`)
+    and the nodes' left-to-node rotations ``Cl``: the two loops of :func:`.shape._integrate` for one
+    state, which in NumPy cost some 200 small-array calls (0.4-0.7 ms a step of the nonlinear plant)."""
+    ne = R.shape[0]
+    t = np.empty((3, 3))
+    for i in range(3):
+        r[start_node, i] = 0.0
+        for j in range(3):
+            C_node[start_node, i, j] = start_frame[i, j]
+    for e in range(start_node, ne):  # outwards to the right: element e starts at node e
+        for i in range(3):
+            s = 0.0
+            for k in range(3):
+                s += C_node[e, i, k] * p[e, k]
+            r[e + 1, i] = r[e, i] + s
+            for j in range(3):  # t = C_e R_e
+                s = 0.0
+                for k in range(3):
+                    s += C_node[e, i, k] * R[e, k, j]
+                t[i, j] = s
+        for i in range(3):  # C_e+1 = t Cl_e+1^T
+            for j in range(3):
+                s = 0.0
+                for k in range(3):
+                    s += t[i, k] * Cl[e + 1, j, k]
+                C_node[e + 1, i, j] = s
+    for e in range(start_node - 1, -1, -1):  # outwards to the left: element e ends at node e + 1
+        for i in range(3):  # t = C_e+1 Cl_e+1
+            for j in range(3):
+                s = 0.0
+                for k in range(3):
+                    s += C_node[e + 1, i, k] * Cl[e + 1, k, j]
+                t[i, j] = s
+        for i in range(3):  # C_e = t R_e^T (R^-1 = R^T)
+            for j in range(3):
+                s = 0.0
+                for k in range(3):
+                    s += t[i, k] * R[e, j, k]
+                C_node[e, i, j] = s
+        for i in range(3):
+            s = 0.0
+            for k in range(3):
+                s += C_node[e, i, k] * p[e, k]
+            r[e, i] = r[e + 1, i] - s
+
+
 if numba is not None:
+    chain_frames = numba.njit(cache=True, boundscheck=False, error_model="numpy")(chain_frames)
     strip_filter_rows = numba.njit(cache=True, boundscheck=False, error_model="numpy")(strip_filter_rows)
     strip_loads = numba.njit(cache=True, boundscheck=False, error_model="numpy")(strip_loads)
     _lu_solve = numba.njit(cache=True, boundscheck=False, error_model="numpy")(_lu_solve)

@@ -85,6 +85,18 @@ def reference_attitude(V_ref, g_ref):
     return np.vstack([x, y, z])  # rows: flight axes in node components -> maps node comps to flight comps
 
 
+def _compiled_chain():
+    """The compiled :func:`~.kernel.chain_frames` once numba is loaded (the nonlinear plant loads it),
+    else None: a linear run or a trim does not import numba for one shape."""
+    import sys
+
+    if "numba" not in sys.modules:
+        return None
+    from .kernel import available, chain_frames
+
+    return chain_frames if available() else None
+
+
 def _integrate(model: AeroelasticModel, x, start_node, start_frame):
     """Node frames and positions for states ``x`` (..., n_states) from ``start_node`` whose frame is
     ``start_frame`` (..., 3, 3): the loops of :func:`deformed_shape`, vectorised over leading axes."""
@@ -98,6 +110,12 @@ def _integrate(model: AeroelasticModel, x, start_node, start_frame):
     R, p = element_steps(kap, gam, geo.element_length_m)
     Cl = geo.left_to_node
     lead = np.shape(x)[:-1]
+    chain = _compiled_chain() if not lead and np.ndim(start_frame) == 2 else None
+    if chain is not None:  # one state (a step's shape): the loops below, compiled
+        C_node, r = np.empty((geo.n_nodes, 3, 3)), np.empty((geo.n_nodes, 3))
+        chain(R, p, np.ascontiguousarray(Cl, dtype=float), int(start_node), np.ascontiguousarray(start_frame, dtype=float),
+              C_node, r)
+        return C_node, r
     C_node = np.empty(lead + (geo.n_nodes, 3, 3))
     r = np.zeros(lead + (geo.n_nodes, 3))
     C_node[..., start_node, :, :] = start_frame
