@@ -21,10 +21,9 @@ import re
 import numpy as np
 import pytest
 
-from flexgust_ros.config import load_aircraft
 from flexgust_ros.errors import InputError
-from flexgust_ros.simulation import (LOAD_QUANTITIES, OperatingPoint, SimulationSettings, TurbulenceSettings,
-                                     body_to_flight, build_simulator, world_points)
+from flexgust_ros.simulation import (LOAD_QUANTITIES, SimulationSettings, TurbulenceSettings, body_to_flight,
+                                     build_simulator, world_points)
 
 rr = pytest.importorskip("rerun")
 from rerun.chunk import RrdReader  # noqa: E402
@@ -43,9 +42,10 @@ N_STEPS = 400
 
 
 @pytest.fixture(scope="module")
-def sim():
-    """The paper's aircraft (250 lb centre pod), linear plant, dt = 0.01 s: ~20 s of set-up."""
-    return build_simulator(OperatingPoint.solve(load_aircraft()),
+def sim(paper_operating_point):
+    """The paper's aircraft (250 lb centre pod), linear plant, dt = 0.01 s, on the session's
+    operating point (tests/conftest.py)."""
+    return build_simulator(paper_operating_point,
                            SimulationSettings(dt_s=0.01, turbulence=TurbulenceSettings(seed=11)))
 
 

@@ -26,14 +26,13 @@ CHECKPOINTS_S = (20, 60, 120, 300, 600)
 
 
 @pytest.fixture(scope='module')
-def spread():
-    from flexgust_ros.config import load_aircraft
+def spread(paper_operating_point):
     from flexgust_ros.ros.rms import TimeDomainRms
     from flexgust_ros.simulation import SimulationSettings, TurbulenceModel, TurbulenceSettings, build_simulator
     from flexgust_ros.simulation.statistics import integral_correlation_time_s
 
     dt = 0.01
-    sim = build_simulator(load_aircraft(), SimulationSettings(
+    sim = build_simulator(paper_operating_point, SimulationSettings(
         dt_s=dt, turbulence=TurbulenceSettings(model=TurbulenceModel.NON_UNIFORM, seed=SEEDS[0])))
     td = TimeDomainRms(sim)
     pred = sim.predicted_statistics(td.names)

@@ -30,15 +30,15 @@ DIAG_RATE_HZ = 0.2
 
 
 @pytest.fixture(scope='module')
-def library():
-    """The states the node must publish: the library's nonlinear plant up to the step that raises."""
-    from flexgust_ros.config import load_aircraft
+def library(paper_operating_point):
+    """The states the node must publish: the library's nonlinear plant up to the step that raises
+    (on the session's operating point of load_aircraft(), tests/conftest.py, as the node's)."""
     from flexgust_ros.errors import OutOfRangeError
     from flexgust_ros.simulation import PlantKind, SimulationSettings, TurbulenceModel, TurbulenceSettings, build_simulator
 
     turbulence = TurbulenceSettings(model=TurbulenceModel.ONE_MINUS_COSINE, sigma_mps=AMPLITUDE_MPS,
                                     amplitude_mps=AMPLITUDE_MPS, length_scale_m=762.0, seed=1)
-    sim = build_simulator(load_aircraft(), SimulationSettings(plant=PlantKind.NONLINEAR, dt_s=DT_S,
+    sim = build_simulator(paper_operating_point, SimulationSettings(plant=PlantKind.NONLINEAR, dt_s=DT_S,
                                                               turbulence=turbulence))
     snaps = []
     with pytest.raises(OutOfRangeError) as caught:
