@@ -469,7 +469,9 @@ def test_bad_commands_are_counted_and_the_node_keeps_stepping(stream):
     # the test's own publisher aims at 1 kHz; on a loaded host it reaches less (860/s once in CI).
     # Five commands per step still overflow the 10-deep queue, which is what is under test.
     assert flood_rate >= 5 / DT_S, f'the test published only {flood_rate:.0f} commands/s'
-    assert stepped >= 0.7 * 2.0 / DT_S, f'{stepped} steps during the flood'
+    # the claim is that the flood does not stall the stepping (a blocked executor would give ~0):
+    # the test's own busy 1 kHz publisher takes a core, so a loaded host gave 117 of 200 real-time steps once
+    assert stepped >= 0.4 * 2.0 / DT_S, f'{stepped} steps during the flood'
     assert _wait_diag(rec, lambda d: grew(d, 'commands.accepted', int(0.25 * n_flood)), 10), \
         (n_flood, before['commands.accepted'], _latest_diag(rec)['commands.accepted'])
     assert stream['proc'].popen.poll() is None
