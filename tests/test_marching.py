@@ -161,8 +161,8 @@ def test_compiled_lu_solve_and_engine_equal_the_reference_paths(base):
 
 
 def test_compiled_shape_of_one_state_equals_the_numpy_loops(base):
-    """The compiled chain of element frames (model/kernel.py chain_frames, used for one state once
-    numba is loaded) against the NumPy loops over a batch of one: node frames and positions of a
+    """The compiled chain of element frames (model/kernel.py chain_frames, the nonlinear plant's
+    per-step shape) against the NumPy loops over a batch of one: node frames and positions of a
     perturbed, strongly deformed state equal to round-off, from the reference node and from a tip."""
     from flexgust_ros.model import kernel, shape
 
@@ -172,7 +172,7 @@ def test_compiled_shape_of_one_state_equals_the_numpy_loops(base):
     frame = shape.reference_attitude(np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, -1.0]))
     assert kernel.available() and shape._compiled_chain() is not None
     for start in (m.geometry.reference_node, 0):
-        C1, r1 = shape._integrate(m, x, start, frame)
+        C1, r1 = shape._integrate(m, x, start, frame, compiled=True)
         C2, r2 = shape._integrate(m, x[None], start, frame[None])
         assert np.abs(r1 - r2[0]).max() <= 1e-12 * np.abs(r2).max()
         assert np.abs(C1 - C2[0]).max() <= 1e-12

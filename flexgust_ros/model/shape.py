@@ -86,20 +86,19 @@ def reference_attitude(V_ref, g_ref):
 
 
 def _compiled_chain():
-    """The compiled :func:`~.kernel.chain_frames` once numba is loaded (the nonlinear plant loads it),
-    else None: a linear run or a trim does not import numba for one shape."""
-    import sys
-
-    if "numba" not in sys.modules:
-        return None
+    """The compiled :func:`~.kernel.chain_frames`, or None without numba."""
     from .kernel import available, chain_frames
 
     return chain_frames if available() else None
 
 
-def _integrate(model: AeroelasticModel, x, start_node, start_frame):
+def _integrate(model: AeroelasticModel, x, start_node, start_frame, compiled=False):
     """Node frames and positions for states ``x`` (..., n_states) from ``start_node`` whose frame is
-    ``start_frame`` (..., 3, 3): the loops of :func:`deformed_shape`, vectorised over leading axes."""
+    ``start_frame`` (..., 3, 3): the loops of :func:`deformed_shape`, vectorised over leading axes.
+
+    ``compiled``: for one state, chain the frames in the compiled loop (equal to round-off, not bit
+    for bit).  Only the nonlinear plant's per-step shape asks for it, always, so that what a
+    computation gives never depends on whether some other part of the process loaded numba."""
     st, geo, sec = model.states, model.geometry, model.section
     F_l, F_r = st.view(x, "F_l"), st.view(x, "F_r")
     M_l, M_r = st.view(x, "M_l"), st.view(x, "M_r")
@@ -110,7 +109,7 @@ def _integrate(model: AeroelasticModel, x, start_node, start_frame):
     R, p = element_steps(kap, gam, geo.element_length_m)
     Cl = geo.left_to_node
     lead = np.shape(x)[:-1]
-    chain = _compiled_chain() if not lead and np.ndim(start_frame) == 2 else None
+    chain = _compiled_chain() if compiled and not lead and np.ndim(start_frame) == 2 else None
     if chain is not None:  # one state (a step's shape): the loops below, compiled
         C_node, r = np.empty((geo.n_nodes, 3, 3)), np.empty((geo.n_nodes, 3))
         chain(R, p, np.ascontiguousarray(Cl, dtype=float), int(start_node), np.ascontiguousarray(start_frame, dtype=float),
@@ -143,8 +142,9 @@ def deformed_shape(model: AeroelasticModel, x, *, start_node=None, start_frame=N
     return DeformedShape(node_position_m=r, node_frame=C_node, reference_frame=C_node[geo.reference_node])
 
 
-def deformed_positions(model: AeroelasticModel, x, start_frame):
+def deformed_positions(model: AeroelasticModel, x, start_frame, *, compiled=False):
     """[m] node positions (..., n_nodes, 3) of states ``x`` (..., n_states), from the reference node
-    held at ``start_frame`` (3, 3): :func:`deformed_shape`'s positions for many states at once."""
-    _, r = _integrate(model, np.asarray(x, dtype=float), model.geometry.reference_node, start_frame)
+    held at ``start_frame`` (3, 3): :func:`deformed_shape`'s positions for many states at once
+    (``compiled``: see :func:`_integrate`)."""
+    _, r = _integrate(model, np.asarray(x, dtype=float), model.geometry.reference_node, start_frame, compiled)
     return r

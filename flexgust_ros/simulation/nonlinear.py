@@ -97,7 +97,8 @@ class _StateOutputs(SnapshotOutputs):
         return self._vz(x, slice(None))
 
     def shape(self, x):
-        return deformed_positions(self.model, x, self.start_frame)
+        # one state a step: the compiled chain (0.3 ms against 0.8 ms), whatever else the process loaded
+        return deformed_positions(self.model, x, self.start_frame, compiled=np.ndim(x) == 1)
 
     def geometry(self, x):
         return evaluate_geometry(self.geometry_defn, x, self.shape(x), self.rigid(x))
