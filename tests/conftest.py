@@ -121,3 +121,16 @@ def paper_operating_point(paper_trim, paper_linear, paper_modes):
     from flexgust_ros.analysis.operating_point import OperatingPoint
 
     return OperatingPoint.solve(paper_trim.aircraft, trim=paper_trim, lin=paper_linear, modes=paper_modes)
+
+
+def pytest_assertrepr_compare(config, op, left, right):
+    """Large byte strings (arrays compared bit for bit through ``tobytes()``): their lengths and the
+    first byte that differs, instead of pytest's own diff, which took over 30 minutes on the
+    megabytes of one failed comparison and looked like a hang."""
+    if op != '==' or not isinstance(left, bytes) or not isinstance(right, bytes) or max(len(left), len(right)) <= 4096:
+        return None
+    n = min(len(left), len(right))
+    differ = np.flatnonzero(np.frombuffer(left, np.uint8, n) != np.frombuffer(right, np.uint8, n))
+    first = int(differ[0]) if differ.size else n
+    return [f'{len(left)} bytes == {len(right)} bytes: {differ.size} of the first {n} differ, the first at byte {first} '
+            f'(float64 element {first // 8})']
