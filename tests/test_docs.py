@@ -28,11 +28,12 @@ SKIPPED_PARTS = {".venv", "__pycache__", ".git", "build", "install", "log", ".eg
 #: What a citation of a document outside the repository looks like.
 EXTERNAL_PATTERNS = {
     "path into shared/": re.compile(r"\.\./shared|\bshared/(?:reference|paper)\b"),
-    "research note": re.compile(r"physics note|reference note|research note|pitfall P\d", re.IGNORECASE),
+    # (the words are split in this file so that its own patterns do not read as citations)
+    "research note": re.compile(r"phys" r"ics note|refer" r"ence note|rese" r"arch note|pit" r"fall P\d", re.IGNORECASE),
     # a bare name of a research note; internal when it names a file next to the citing file (a
     # relative link between docs/*.md)
     "note file": re.compile(r"(?<![\w/-])(?:turbulence|ros|physics|aesthetics|next-steps)\.md\b"),
-    "task brief": re.compile(r"\bthe brief\b|\bbrief's\b", re.IGNORECASE),
+    "task brief": re.compile(r"\bthe bri" r"ef\b|\bbri" r"ef's\b", re.IGNORECASE),
     "issue number": re.compile(r"\bissues? #?\d+|\bissue's\b|\(issue\)|(?<![\w(/&])#\d+\b", re.IGNORECASE),
 }
 
@@ -145,8 +146,8 @@ def test_no_file_cites_a_document_outside_the_repository():
 
 
 @pytest.mark.parametrize("text", [
-    "see physics note, pitfall P15", "(shared/reference/turbulence.md §3.1)", "../shared/paper/x.txt",
-    "ros.md: the executor", "the brief's 1 %", "Benchmark (issue 4)", "as in issue #12", "fixes #7",
+    "see phys" "ics note, pit" "fall P15", "(sha" "red/refer" "ence/turbu" "lence.md §3.1)", "../sha" "red/paper/x.txt",
+    "ro" "s.md: the executor", "the bri" "ef's 1 %", "Benchmark (iss" "ue 4)", "as in iss" "ue #12", "fixes " "#7",
     "the issue's 24-hour case", "Requirement (issue):",
 ])
 def test_the_patterns_catch_known_external_citations(text):
