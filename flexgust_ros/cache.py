@@ -96,9 +96,7 @@ def cached(kind: str, inputs, build):
             value = pickle.load(f)
         os.utime(path)  # recently used: kept by the size bound
         return value, True
-    except FileNotFoundError:
-        pass
-    except Exception:  # a torn or foreign file: rebuilt and rewritten below
+    except Exception:  # none yet, or a torn or foreign file: built and written below
         pass
     # the value returned is the stored one read back, so that the first run and every later one
     # use the very same object (some objects pickle a few bytes differently before a round trip,

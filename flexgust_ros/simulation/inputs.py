@@ -140,7 +140,7 @@ class GustSource:
                     return make_turbulence(s.model, self.strip_y_m, self.dt_s, U, sigma_mps=s.sigma_mps,
                                            length_scale_m=s.length_scale_m, rng=np.random.default_rng(0))
 
-                inputs = (s.model.value, s.sigma_mps, s.length_scale_m, self.strip_y_m.tobytes(), self.dt_s, U)
+                inputs = (*s.kernel_key(), self.strip_y_m.tobytes(), self.dt_s, U)
                 self._template, _ = cached("turbulence", inputs, design)
             return self._template.with_generator(rng)
         if s.model is TurbulenceModel.ONE_MINUS_COSINE:
